@@ -1,0 +1,94 @@
+"""Kinematics of the arm: forward (equation (1)), Euler angles (equations (2)-(4)) and inverse.
+
+`Kinematics(model)` binds the robot description's geometry once; its methods take degrees and mm,
+which is what users and programs speak. The numpy code here is the reference; a native backend
+with the same results may be selected with `backend=`.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from robot_description import RobotModel, load
+
+from . import euler, fk, ik
+from .fk import ChainGeometry
+from .ik import IKResult, IKSolution
+
+__all__ = ["Kinematics", "IKResult", "IKSolution", "ChainGeometry", "default"]
+
+BACKENDS = ("auto", "numpy", "native")
+
+
+class Kinematics:
+    """FK, Euler decomposition and IK for one robot model. Holds no per-call state."""
+
+    def __init__(self, model: RobotModel, backend: str = "numpy"):
+        if backend not in BACKENDS:
+            raise ValueError(f"unknown kinematics backend {backend!r} (choose {', '.join(BACKENDS)})")
+        self.model = model
+        self.geometry = ChainGeometry.of(model)
+        self.backend = "numpy" if backend == "auto" else backend
+        if self.backend == "native":
+            raise ValueError("the native kinematics backend is not built in this installation")
+
+    # forward
+    def fk(self, joints_deg) -> np.ndarray:
+        """The 4x4 tool pose (mm) for five joint angles in degrees."""
+        q = np.radians(np.asarray(joints_deg, dtype=np.float64).reshape(1, 5))
+        return fk.fk_batch(self.geometry, q)[0]
+
+    def fk_batch(self, joints_deg: np.ndarray) -> np.ndarray:
+        """Tool poses (N,4,4) for joint angles (N,5) in degrees."""
+        return fk.fk_batch(self.geometry, np.radians(np.asarray(joints_deg, dtype=np.float64)))
+
+    def positions_batch(self, joints_deg: np.ndarray) -> np.ndarray:
+        """Tool points (N,3) in mm."""
+        return fk.positions_batch(self.geometry, np.radians(np.asarray(joints_deg, dtype=np.float64)))
+
+    def frame_points_batch(self, joints_deg: np.ndarray) -> np.ndarray:
+        """Shoulder, elbow, wrist, J5 and tool points (N,5,3) in mm."""
+        return fk.frame_points_batch(self.geometry, np.radians(np.asarray(joints_deg, dtype=np.float64)))
+
+    def chain_fk(self, joints_deg) -> np.ndarray:
+        """Equation (1) as the product of five matrices (slow; the reference for tests and benchmarks)."""
+        return fk.chain_fk(self.geometry, np.radians(np.asarray(joints_deg, dtype=np.float64)))
+
+    # orientation
+    @staticmethod
+    def euler_deg(rotation) -> list[tuple[float, float, float]]:
+        """Every (phi, theta, psi) in degrees for R = Rz(phi) Ry(theta) Rx(psi)."""
+        return [tuple(math.degrees(a) for a in sol) for sol in euler.euler_zyx(rotation)]
+
+    # inverse
+    def ik(self, position_mm, pitch_deg: float, roll_deg: float) -> IKResult:
+        """All solutions for a tool point, pitch (J2+J3+J4) and roll (J5)."""
+        return ik.solve(self.model, self.geometry, position_mm, pitch_deg, roll_deg)
+
+    def ik_pose(self, pose) -> IKResult:
+        """All solutions for a full 4x4 pose, with the distance to the nearest reachable orientation."""
+        return ik.solve_pose(self.model, self.geometry, pose)
+
+    def ik_batch(self, positions_mm, pitch_deg, roll_deg, base_flipped: bool, elbow_sign: int):
+        """One IK branch over many targets: (joints (N,5) deg, reachable (N,))."""
+        n = len(positions_mm)
+        return ik.solve_batch(self.geometry, positions_mm, np.broadcast_to(pitch_deg, (n,)),
+                              np.broadcast_to(roll_deg, (n,)), base_flipped, elbow_sign,
+                              self.model.lower_deg, self.model.upper_deg)
+
+    @staticmethod
+    def pitch_roll_deg(joints_deg) -> tuple[float, float]:
+        """The tool's pitch and roll in this model: J2+J3+J4 and J5."""
+        return (joints_deg[1] + joints_deg[2] + joints_deg[3], joints_deg[4])
+
+
+_DEFAULT: Kinematics | None = None
+
+
+def default() -> Kinematics:
+    """Kinematics of the bundled robot, built once."""
+    global _DEFAULT
+    if _DEFAULT is None:
+        _DEFAULT = Kinematics(load())
+    return _DEFAULT

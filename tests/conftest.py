@@ -1,0 +1,37 @@
+"""Shared fixtures: the robot model, its kinematics, and running the console commands."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+BIN = Path(sys.executable).parent
+
+
+@pytest.fixture(scope="session")
+def model():
+    from robot_description import load
+    return load()
+
+
+@pytest.fixture(scope="session")
+def kin(model):
+    from runtime.kinematics import Kinematics
+    return Kinematics(model)
+
+
+def run_cmd(*argv, input=None, timeout=120, cwd=None, env=None):
+    """Run one of our console commands as a user would; returns CompletedProcess with text output."""
+    exe = BIN / argv[0]
+    full_env = dict(os.environ, **(env or {}))
+    return subprocess.run([str(exe), *map(str, argv[1:])], capture_output=True, text=True, input=input,
+                          timeout=timeout, cwd=cwd or ROOT, env=full_env)
+
+
+@pytest.fixture
+def cmd():
+    return run_cmd

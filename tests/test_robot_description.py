@@ -1,0 +1,55 @@
+"""The robot description: immutable, consistent with its servos, with a stable fingerprint."""
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+
+import pytest
+
+from robot_description import DescriptionError, load, load_from
+
+
+def test_model_is_immutable_and_loaded_once(model):
+    assert load() is model
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        model.name = "other"
+
+
+def test_paper_geometry_and_limits(model):
+    assert [j.origin_mm for j in model.joints] == [(0, 0, 74), (0, 0, 29), (0, 0, 82.85), (0, 0, 82.85),
+                                                   (71.5, 0, 0)]
+    assert model.lower_deg == (-90, -90, -90, -180, -90)
+    assert model.upper_deg == (90, 90, 90, 0, 180)
+
+
+def test_calibration_maps_home_to_servos_straight_up(model):
+    # all servos at 90 deg is the arm straight up, gripper in line: the model's J4 = -90
+    servo = [j.to_servo_deg(q) for j, q in zip(model.joints, (0, 0, 0, -90, 0))]
+    assert servo == [90, 90, 90, 90, 90]
+    assert model.servo(2).to_raw(0) == 3100 and model.servo(2).to_raw(180) == 900  # inverted on the bus
+    assert model.servo(5).to_raw(270) == 3700 and model.servo(1).to_raw(90) == 2000
+    with pytest.raises(ValueError):
+        model.servo(1).to_raw(181)
+
+
+def test_fingerprint_is_stable_and_changes_with_calibration(model, tmp_path):
+    assert len(model.fingerprint) == 8
+    src = model.urdf_path.parent
+    shutil.copy(src / "dofbot5.urdf", tmp_path)
+    data = json.loads((src / "robot.json").read_text())
+    (tmp_path / "robot.json").write_text(json.dumps(data))
+    assert load_from(tmp_path / "robot.json").fingerprint == model.fingerprint
+    data["joints"][1]["sign"] = -1
+    (tmp_path / "robot.json").write_text(json.dumps(data))
+    assert load_from(tmp_path / "robot.json").fingerprint != model.fingerprint
+
+
+def test_limit_outside_servo_range_is_refused(model, tmp_path):
+    src = model.urdf_path.parent
+    shutil.copy(src / "dofbot5.urdf", tmp_path)
+    data = json.loads((src / "robot.json").read_text())
+    data["joints"][0]["offset_deg"] = 60  # J1 = -90 would need servo angle -30
+    (tmp_path / "robot.json").write_text(json.dumps(data))
+    with pytest.raises(DescriptionError, match="joint1"):
+        load_from(tmp_path / "robot.json")
