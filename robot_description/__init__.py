@@ -96,6 +96,8 @@ class RobotModel:
     home_gripper_deg: float
     table_z_mm: float
     manual_tool_speed_mm_s: float
+    base_keepout_radius_mm: float  # the elbow, wrist and tool stay outside this cylinder...
+    base_keepout_top_mm: float  # ...which rises from the table to here
     fingerprint: bytes  # 8 bytes; binaries carry it so a program cannot run on another robot
 
     @property
@@ -201,6 +203,8 @@ def load_from(data_path: Path) -> RobotModel:
         servos=servos, gripper=Gripper(**{k: (float(v) if k != "servo_id" else v) for k, v in data["gripper"].items()}),
         home_deg=tuple(float(v) for v in data["home_deg"]), home_gripper_deg=float(data["home_gripper_deg"]),
         table_z_mm=float(data["table_z_mm"]), manual_tool_speed_mm_s=float(data["manual_tool_speed_mm_s"]),
+        base_keepout_radius_mm=float(data["base_keepout"]["radius_mm"]),
+        base_keepout_top_mm=float(data["base_keepout"]["top_mm"]),
         fingerprint=_fingerprint(chain, data),
     )
     _check_calibration(model, data_path)

@@ -1,0 +1,57 @@
+"""The pose checks every command passes before a byte reaches a servo.
+
+One function per question, shared by the motion gate and the motor module, so that both layers
+refuse exactly the same commands.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from ..kinematics import Kinematics
+
+# frame_points_batch order: shoulder (J2), elbow (J3), wrist (J4), J5, tool point
+# (J5's origin is the tool point, so it is checked once)
+_POINT_NAMES = ("shoulder", "elbow", "wrist", None, "tool point")
+JOINT_PATH_STEP_DEG = 2.0
+
+
+def pose_problems(kin: Kinematics, joints_deg: Sequence[float]) -> list[str]:
+    """Why a joint vector is not a safe pose: limits, the table plane, the wrist against the base."""
+    problems = kin.model.limit_violations(joints_deg)
+    if problems:
+        return problems
+    points = kin.frame_points_batch(np.asarray(joints_deg, dtype=np.float64).reshape(1, 5))[0]
+    return _point_problems(kin, points)
+
+
+def _point_problems(kin: Kinematics, points: np.ndarray) -> list[str]:
+    model = kin.model
+    problems = []
+    for name, (x, y, z) in zip(_POINT_NAMES, points):
+        if name is None:
+            continue
+        if z < model.table_z_mm - 1e-9:
+            problems.append(f"{name} {model.table_z_mm - z:.1f} mm below the table plane")
+        elif name != "shoulder" and z < model.base_keepout_top_mm and \
+                np.hypot(x, y) < model.base_keepout_radius_mm:
+            problems.append(f"{name} inside the base (at {np.hypot(x, y):.1f} mm from its axis, z {z:.1f} mm)")
+    return problems
+
+
+def joint_path_problems(kin: Kinematics, start: Sequence[float], end: Sequence[float]) -> list[str]:
+    """Problems anywhere on the straight joint-space move the board makes from start to end."""
+    s = np.asarray(start, dtype=np.float64)
+    e = np.asarray(end, dtype=np.float64)
+    problems = kin.model.limit_violations(e)
+    if problems:
+        return problems
+    n = max(2, int(np.ceil(np.max(np.abs(e - s)) / JOINT_PATH_STEP_DEG)) + 1)
+    qs = s + np.linspace(0.0, 1.0, n)[:, None] * (e - s)
+    for q, points in zip(qs, kin.frame_points_batch(qs)):
+        found = _point_problems(kin, points)
+        if found:
+            where = "at the target" if q is qs[-1] else "on the way to the target"
+            return [f"{found[0]} {where}"]
+    return []

@@ -1,0 +1,155 @@
+"""The motion gate: the one place every motion source (program, pendant, tracker) goes through.
+
+It checks each move (joint limits, the table plane, the wrist against the base, along the whole path
+the board will drive), times it with the planner, sends it to the servo driver segment by segment, and
+enforces stop: a stop request wakes the waiting move at once and holds the pose the arm has reached.
+In manual mode, speeds are capped (tool speed and each joint's maximum) whatever the source asks for.
+"""
+from __future__ import annotations
+
+import threading
+from typing import Callable, Sequence
+
+import numpy as np
+
+from ..kinematics import Kinematics
+from ..robot import CartesianTarget, Clock, MotionRefused, ServoDriver, Speed, Stopped
+from . import planner
+from .checks import joint_path_problems, pose_problems
+
+HOLD_MS = 20  # a hold is a move to where the arm is, over the shortest time the board accepts well
+
+
+class MotionGate:
+    """Implements runtime.robot.Motion over a ServoDriver."""
+
+    def __init__(self, kin: Kinematics, driver: ServoDriver, clock: Clock | None = None,
+                 start_joints: Sequence[float] | None = None, start_gripper: float | None = None,
+                 on_segment: Callable[[planner.Segment], None] | None = None):
+        self.kin = kin
+        self.model = kin.model
+        self.driver = driver
+        self.clock = clock or Clock()
+        self.manual = False
+        self.on_segment = on_segment
+        self._stop = threading.Event()
+        self._lock = threading.RLock()  # one move at a time
+        self._joints = np.asarray(start_joints if start_joints is not None else self.model.home_deg, float)
+        self._gripper = float(self.model.home_gripper_deg if start_gripper is None else start_gripper)
+        self._moving: tuple[np.ndarray, float, planner.Segment, float] | None = None
+        problems = pose_problems(kin, self._joints)
+        if problems:
+            raise MotionRefused("start pose: " + "; ".join(problems))
+
+    # state
+    def joints(self) -> np.ndarray:
+        """Where the arm is now, from the commanded trajectory (no bus round trip)."""
+        return self._estimate()[0]
+
+    def gripper(self) -> float:
+        return self._estimate()[1]
+
+    def _estimate(self) -> tuple[np.ndarray, float]:
+        moving = self._moving
+        if moving is None:
+            return self._joints.copy(), self._gripper
+        start, start_gripper, segment, t0 = moving
+        return planner.interpolate(start, segment, start_gripper, self.clock.now() - t0)
+
+    # stop
+    def stop(self) -> None:
+        """Request a stop: the current move ends at once and the arm holds where it is."""
+        self._stop.set()
+        self.clock.interrupt()
+
+    def resume(self) -> None:
+        """Accept motion again after a stop."""
+        self._stop.clear()
+        self.clock.clear()
+
+    @property
+    def stop_requested(self) -> bool:
+        return self._stop.is_set()
+
+    # Motion
+    def move_joints(self, joints_deg: Sequence[float], speed: Speed) -> None:
+        target = np.asarray(joints_deg, dtype=np.float64)
+        if target.shape != (5,):
+            raise MotionRefused(f"expected 5 joint angles, got {target.size}")
+        with self._lock:
+            self._check_running()
+            cap = self.model.manual_tool_speed_mm_s if self.manual else None
+            self._run(planner.plan_joint_move(self.kin, self._joints, target, self._gripper,
+                                              self._capped(speed), cap))
+
+    def move_linear(self, target: CartesianTarget, speed: Speed) -> None:
+        with self._lock:
+            self._check_running()
+            start = planner.target_of(self.kin, self._joints)
+            path = planner.sample_linear(start, target)
+            self._run_path(path, speed)
+
+    def move_circular(self, via: CartesianTarget, end: CartesianTarget, speed: Speed) -> None:
+        with self._lock:
+            self._check_running()
+            start = planner.target_of(self.kin, self._joints)
+            self._run_path(planner.sample_circular(start, via, end), speed)
+
+    def grip(self, angle_deg: float) -> None:
+        g = self.model.gripper
+        if not (g.min_deg <= angle_deg <= g.max_deg):
+            raise MotionRefused(f"gripper {angle_deg:.1f} deg outside {g.min_deg:g}..{g.max_deg:g}")
+        with self._lock:
+            self._check_running()
+            self._run(planner.plan_gripper(self._gripper, float(angle_deg), self._joints))
+
+    def wait(self, ms: float) -> None:
+        self._check_running()
+        if not self.clock.sleep(ms / 1000.0):
+            self._hold()
+
+    # internals
+    def _capped(self, speed: Speed) -> Speed:
+        if not self.manual:
+            return speed
+        return Speed(joint_deg_s=min(speed.joint_deg_s, max(j.max_speed_deg_s for j in self.model.joints)),
+                     joint_accel_deg_s2=speed.joint_accel_deg_s2,
+                     linear_mm_s=min(speed.linear_mm_s, self.model.manual_tool_speed_mm_s),
+                     linear_accel_mm_s2=speed.linear_accel_mm_s2)
+
+    def _run_path(self, path: planner.CartesianPath, speed: Speed) -> None:
+        self._run(planner.plan_cartesian(self.kin, path, self._joints, self._gripper, self._capped(speed)))
+
+    def _check_running(self) -> None:
+        if self._stop.is_set():
+            raise Stopped("stop requested")
+
+    def _run(self, segments: list[planner.Segment]) -> None:
+        # check the whole move before the first byte goes out
+        start = self._joints
+        for seg in segments:
+            problems = joint_path_problems(self.kin, start, seg.joints_deg)
+            if problems:
+                raise MotionRefused("; ".join(problems))
+            start = np.asarray(seg.joints_deg)
+        for seg in segments:
+            self._check_running()
+            duration_ms = max(1, int(round(seg.duration_s * 1000.0)))
+            self.driver.move(seg.joints_deg, seg.gripper_deg, duration_ms)
+            self._moving = (self._joints, self._gripper, seg, self.clock.now())
+            if self.on_segment:
+                self.on_segment(seg)
+            finished = self.clock.sleep(seg.duration_s)
+            if not finished:
+                self._hold()
+            self._moving = None
+            self._joints = np.asarray(seg.joints_deg, dtype=np.float64)
+            self._gripper = seg.gripper_deg
+
+    def _hold(self) -> None:
+        """Command the pose reached so far, so the servos stop there, then report the stop."""
+        joints, gripper = self._estimate()
+        self._moving = None
+        self._joints, self._gripper = joints, gripper
+        self.driver.move(tuple(float(v) for v in joints), float(gripper), HOLD_MS)
+        raise Stopped("stop requested: holding the current pose")
