@@ -1,0 +1,156 @@
+"""Source text -> our own line objects, with grammar.lark and a lark Transformer.
+
+Lines are parsed one at a time so that a syntax error on one line does not hide the errors on the
+others: the assembler reports all of them in one run.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+from importlib import resources
+
+from lark import Lark, Token, Transformer, UnexpectedInput
+
+
+@dataclass(frozen=True)
+class Word:
+    """One word of an operand. kind: name, number, target, pc, keep, compop."""
+
+    kind: str
+    text: str
+    col: int
+    value: object = None  # float for numbers, int for @pc, (letter, values) for targets
+
+
+@dataclass(frozen=True)
+class Operand:
+    words: tuple[Word, ...]
+
+    @property
+    def col(self) -> int:
+        return self.words[0].col
+
+
+@dataclass(frozen=True)
+class Statement:
+    kind: str  # "instruction" or "directive"
+    name: str  # mnemonic or directive, as written
+    col: int
+    operands: tuple[Operand, ...] = ()
+
+
+@dataclass(frozen=True)
+class Line:
+    number: int  # 1-based
+    text: str
+    label: str | None = None
+    label_col: int = 0
+    statement: Statement | None = None
+
+
+@dataclass(frozen=True)
+class SyntaxProblem:
+    line: int
+    col: int
+    message: str
+
+
+@dataclass
+class ParsedSource:
+    lines: list[Line] = field(default_factory=list)
+    problems: list[SyntaxProblem] = field(default_factory=list)
+
+
+class _ToObjects(Transformer):
+    def start(self, items):
+        label = next((i for i in items if isinstance(i, Token)), None)
+        statement = next((i for i in items if isinstance(i, Statement)), None)
+        return label, statement
+
+    def label(self, items):
+        return items[0]
+
+    def instruction(self, items):
+        return self._statement("instruction", items)
+
+    def directive(self, items):
+        return self._statement("directive", items)
+
+    @staticmethod
+    def _statement(kind, items):
+        head, ops = items[0], (items[1] if len(items) > 1 else ())
+        return Statement(kind, str(head), head.column, tuple(ops))
+
+    def operands(self, items):
+        return tuple(items)
+
+    def operand(self, items):
+        return Operand(tuple(items))
+
+    def name(self, items):
+        t = items[0]
+        return Word("name", str(t), t.column)
+
+    def number(self, items):
+        t = items[0]
+        text = str(t)
+        value = float(int(text, 16)) if "x" in text.lower() else float(text)
+        return Word("number", text, t.column, value)
+
+    def target(self, items):
+        head, nums = items[0], items[1:]
+        return Word("target", str(head), head.column, (str(head).upper(), tuple(n.value for n in nums)))
+
+    def pc(self, items):
+        t = items[0]
+        return Word("pc", str(t), t.column, int(str(t)[1:]))
+
+    def keep(self, items):
+        return Word("keep", "*", items[0].column)
+
+    def compop(self, items):
+        return Word("compop", str(items[0]), items[0].column)
+
+
+@lru_cache(maxsize=1)
+def _lark() -> Lark:
+    grammar = resources.files(__package__).joinpath("grammar.lark").read_text()
+    return Lark(grammar, parser="lalr", start="start")
+
+
+_TRANSFORMER = _ToObjects()
+
+
+def parse_line(number: int, text: str) -> Line | SyntaxProblem:
+    """One source line -> a Line, or the first syntax problem on it."""
+    try:
+        tree = _lark().parse(text)
+    except UnexpectedInput as exc:
+        return SyntaxProblem(number, exc.column if exc.column and exc.column > 0 else 1, _describe(exc, text))
+    label, statement = _TRANSFORMER.transform(tree)
+    return Line(number, text, None if label is None else str(label), 0 if label is None else label.column, statement)
+
+
+def parse(source: str) -> ParsedSource:
+    parsed = ParsedSource()
+    for number, text in enumerate(source.splitlines(), start=1):
+        result = parse_line(number, text)
+        if isinstance(result, SyntaxProblem):
+            parsed.problems.append(result)
+        else:
+            parsed.lines.append(result)
+    return parsed
+
+
+def _describe(exc: UnexpectedInput, text: str) -> str:
+    col = (exc.column or 1) - 1
+    token = getattr(exc, "token", None)
+    if token is not None and getattr(token, "type", "") == "$END":
+        return "unexpected end of line"
+    if col < len(text):
+        rest = text[col:].split()
+        shown = rest[0] if rest else text[col]
+        if text[col] in "([":
+            return f"unexpected {text[col]!r} (targets are written J(j1, j2, j3, j4, j5) or P(x, y, z, pitch, roll))"
+        return f"unexpected {shown!r}"
+    return "unexpected end of line"
