@@ -1,0 +1,140 @@
+"""`armctl run job.rbin [--sim | --bus N]`: interpret a program on the arm or on the simulated board."""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+import tempfile
+from pathlib import Path
+
+from ..cliutil import ArgumentParser
+from ..errors import UserError
+
+EXIT_FAULT = 3  # the arm stopped on a fault (bus errors, a refused move)
+
+
+def register(sub) -> None:
+    p: ArgumentParser = sub.add_parser(
+        "run", help="run a compiled RASM program", description=(
+            "Run a compiled RASM program (.rbin) on the arm, or on the simulated coprocessor with --sim. "
+            "Ctrl-C or SIGTERM stops the arm where it is."))
+    p.add_argument("program", help="the .rbin file (from `rasm asm`)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--sim", action="store_true", help="run on the simulated board (in simulated time "
+                                                          "unless --realtime)")
+    where.add_argument("--bus", type=int, default=None, metavar="N", help="I2C bus number (default 1: /dev/i2c-1)")
+    p.add_argument("--address", type=lambda s: int(s, 0), default=0x15, help="coprocessor I2C address (0x15)")
+    p.add_argument("--loop", action="store_true", help="repeat the program until stopped")
+    p.add_argument("--realtime", action="store_true", help="with --sim: take as long as the real arm would")
+    p.add_argument("--trace", metavar="FILE", help="write one JSON line per motion or gripper instruction")
+    p.add_argument("--bus-trace", metavar="FILE", help="write one JSON line per I2C transaction")
+    p.add_argument("--input", action="append", default=[], metavar="N=V",
+                   help="with --sim: preset input signal N (8..15) to V")
+    p.add_argument("--json", action="store_true", help="print a final JSON object")
+    p.add_argument("--max-loops", type=int, default=None, help=argparse.SUPPRESS)  # bounded --loop, for tests
+    p.set_defaults(func=run)
+
+
+def _parse_inputs(items: list[str]) -> dict[int, int]:
+    inputs = {}
+    for item in items:
+        name, _, value = item.partition("=")
+        try:
+            inputs[int(name)] = int(value, 0)
+        except ValueError:
+            raise UserError(f"--input takes N=V with whole numbers, not {item!r}") from None
+    return inputs
+
+
+class _TraceFile:
+    """JSON lines written to a temporary file beside the target, renamed into place when the run ends."""
+
+    def __init__(self, path: str | None):
+        self.path = Path(path) if path else None
+        self._fh = None
+        if self.path:
+            try:
+                fd, self._tmp = tempfile.mkstemp(dir=self.path.parent or ".", prefix=f".{self.path.name}.")
+            except OSError as exc:
+                raise UserError(f"cannot write {self.path}: {exc.strerror}") from None
+            self._fh = os.fdopen(fd, "w")
+
+    def write(self, event: dict) -> None:
+        if self._fh:
+            self._fh.write(json.dumps(event) + "\n")
+
+    def close(self) -> None:
+        if self._fh:
+            self._fh.close()
+            os.replace(self._tmp, self.path)
+            self._fh = None
+
+
+def run(args) -> int:
+    from robot_description import load
+
+    from ..arm import open_arm
+    from ..interpreter import Interpreter
+    from ..rasm.binary import load_program
+    from ..robot import MotionRefused, RobotFault
+
+    model = load()
+    program = load_program(Path(args.program), model)
+    inputs = _parse_inputs(args.input)
+    if inputs and not args.sim:
+        raise UserError("--input presets inputs of the simulated board only (use --sim)")
+    trace = _TraceFile(args.trace)
+    try:
+        arm = open_arm(sim=args.sim, bus=1 if args.bus is None else args.bus, address=args.address,
+                       realtime=args.realtime, bus_trace=args.bus_trace, inputs=inputs, model=model)
+    except (RobotFault, MotionRefused, OSError) as exc:
+        trace.close()
+        raise UserError(str(exc), exit_code=EXIT_FAULT) from None
+
+    state = {"interp": None, "signal": None}
+
+    def on_signal(signum, _frame):
+        state["signal"] = signum
+        arm.gate.stop()
+        if state["interp"] is not None:
+            state["interp"].request_stop()
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    executed, loops, stopped, error = 0, 0, False, None
+    try:
+        while True:
+            interp = Interpreter(program, arm.gate, io=arm.io, on_event=trace.write)
+            state["interp"] = interp
+            if state["signal"] is not None:
+                interp.request_stop()
+            result = interp.run()
+            executed += result.instructions_executed
+            loops += 1
+            stopped = result.stopped
+            if stopped or not args.loop or (args.max_loops is not None and loops >= args.max_loops):
+                break
+    except (RobotFault, MotionRefused) as exc:
+        error = exc
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        trace.close()
+        arm.close()
+
+    joints = [round(float(v), 6) for v in arm.gate.joints()]
+    summary = {"joints_deg": joints, "gripper_deg": round(float(arm.gate.gripper()), 6),
+               "instructions_executed": executed, "loops": loops, "stopped": stopped or error is not None,
+               "error": None if error is None else str(error)}
+    if args.json:
+        print(json.dumps(summary))
+    if error is not None:
+        print(f"armctl: stopped safely: {error}", file=sys.stderr)
+        return EXIT_FAULT
+    if stopped:
+        print("armctl: stopped: holding the current pose", file=sys.stderr)
+        return 128 + (state["signal"] or signal.SIGINT)
+    if not args.json:
+        print(f"done: {executed} instructions, joints {joints}, gripper {summary['gripper_deg']}")
+    return 0
