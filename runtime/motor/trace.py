@@ -1,0 +1,236 @@
+"""Bus traces: every I2C transaction as one JSON object per line, and a decoder back to joint angles.
+
+A line is {"t": seconds since the trace began, "op": ..., "reg": register or null, "data": [bytes]} plus
+"error": errno when the transaction failed. `op` is one of OPS; `data` holds the bytes in the order they
+crossed the wire (a read_word's reply too, so [posH, posL] for a position). `TracingBus` wraps any
+SMBus-like object (smbus2 on the Pi, the simulator in --sim), so real runs can be traced as well.
+
+    python -m runtime.motor.trace run.jsonl     # prints the moves a trace commanded, in joint angles
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import dataclass, field
+from typing import IO, Iterable
+
+from robot_description import RobotModel, load
+
+from ..robot import Clock
+from . import registers as R
+
+OPS = ("write_byte", "write_byte_data", "write_word", "write_block", "read_byte", "read_byte_data",
+       "read_word", "read_block")
+
+
+@dataclass
+class Transaction:
+    t: float
+    op: str
+    reg: int | None
+    data: list[int]
+    error: int | None = None  # errno when the transaction failed
+
+    def to_dict(self) -> dict:
+        d = {"t": round(self.t, 6), "op": self.op, "reg": self.reg, "data": list(self.data)}
+        if self.error is not None:
+            d["error"] = self.error
+        return d
+
+
+class TracingBus:
+    """An SMBus-like wrapper that records each transaction (to a list and/or a JSON-lines stream)."""
+
+    def __init__(self, inner, clock: Clock | None = None, stream: IO[str] | None = None, keep: bool = False):
+        self.inner = inner
+        self.clock = clock or Clock()
+        self.stream = stream
+        self.records: list[Transaction] | None = [] if keep else None
+        self._t0 = self.clock.now()
+
+    def _call(self, op: str, reg: int | None, sent: list[int], fn, *args):
+        t = self.clock.now() - self._t0
+        try:
+            result = fn(*args)
+        except OSError as exc:
+            self._record(Transaction(t, op, reg, sent, exc.errno if exc.errno is not None else -1))
+            raise
+        received = _reply_bytes(op, result)
+        self._record(Transaction(t, op, reg, sent + received))
+        return result
+
+    def _record(self, tx: Transaction) -> None:
+        if self.records is not None:
+            self.records.append(tx)
+        if self.stream is not None:
+            self.stream.write(json.dumps(tx.to_dict()) + "\n")
+            self.stream.flush()
+
+    # the SMBus methods the motor module uses
+    def write_byte(self, addr: int, value: int, force=None):
+        return self._call("write_byte", None, [value], self.inner.write_byte, addr, value)
+
+    def read_byte(self, addr: int, force=None) -> int:
+        return self._call("read_byte", None, [], self.inner.read_byte, addr)
+
+    def write_byte_data(self, addr: int, reg: int, value: int, force=None):
+        return self._call("write_byte_data", reg, [value], self.inner.write_byte_data, addr, reg, value)
+
+    def read_byte_data(self, addr: int, reg: int, force=None) -> int:
+        return self._call("read_byte_data", reg, [], self.inner.read_byte_data, addr, reg)
+
+    def write_word_data(self, addr: int, reg: int, value: int, force=None):
+        return self._call("write_word", reg, R.word_wire_bytes(value), self.inner.write_word_data, addr, reg,
+                          value)
+
+    def read_word_data(self, addr: int, reg: int, force=None) -> int:
+        return self._call("read_word", reg, [], self.inner.read_word_data, addr, reg)
+
+    def write_i2c_block_data(self, addr: int, reg: int, data, force=None):
+        return self._call("write_block", reg, list(data), self.inner.write_i2c_block_data, addr, reg, data)
+
+    def read_i2c_block_data(self, addr: int, reg: int, length: int, force=None):
+        return self._call("read_block", reg, [], self.inner.read_i2c_block_data, addr, reg, length)
+
+    def close(self) -> None:
+        self.inner.close()
+        if self.stream is not None and self.stream not in (sys.stdout, sys.stderr):
+            self.stream.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _reply_bytes(op: str, result) -> list[int]:
+    if op == "read_word":
+        return R.word_wire_bytes(result)
+    if op in ("read_byte", "read_byte_data"):
+        return [result]
+    if op == "read_block":
+        return list(result)
+    return []
+
+
+def open_trace(path: str, inner, clock: Clock | None = None) -> TracingBus:
+    """Trace `inner` into a JSON-lines file (line-buffered, so a crash keeps what happened)."""
+    return TracingBus(inner, clock, open(path, "w", buffering=1, encoding="utf-8"))
+
+
+# ---- decoding --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class DecodedMove:
+    """One move the board accepted, in raw positions and in model angles."""
+
+    t: float
+    duration_ms: int
+    raws: dict[int, int]  # servo id -> raw position (all six, or the one moved)
+    joints_deg: tuple[float | None, ...]  # None for joints this move did not command
+    gripper_deg: float | None
+    line: int = 0
+
+
+@dataclass
+class TraceDecoder:
+    """Feeds transactions in order; keeps the time register, as the board does."""
+
+    model: RobotModel = field(default_factory=load)
+    moves: list[DecodedMove] = field(default_factory=list)
+    _time_ms: int = 0
+
+    def feed(self, rec: dict, line: int = 0) -> None:
+        if rec.get("error") is not None:
+            return  # the board did not take it; a retry follows as its own line
+        op, reg, data = rec["op"], rec.get("reg"), rec.get("data") or []
+        if op != "write_block" or reg is None:
+            return
+        if reg == R.MOVE_ALL_TIME.address and len(data) == R.MOVE_ALL_TIME.length:
+            self._time_ms = R.from_be(data[0], data[1])
+        elif reg == R.MOVE_ALL.address and len(data) == R.MOVE_ALL.length:
+            raws = dict(zip(R.SERVO_IDS, R.decode_move_all(data)))
+            self.moves.append(self._move(rec["t"], self._time_ms, raws, line))
+        else:
+            servo_id = R.servo_of_register(reg, R.MOVE_ONE_BASE)
+            if servo_id is not None and len(data) == R.MOVE_ONE_BASE.length:
+                raw, duration = R.from_be(data[0], data[1]), R.from_be(data[2], data[3])
+                self.moves.append(self._move(rec["t"], duration, {servo_id: raw}, line))
+
+    def _move(self, t: float, duration_ms: int, raws: dict[int, int], line: int) -> DecodedMove:
+        joints = tuple(
+            j.from_servo_deg(self.model.servo(j.servo_id).from_raw(raws[j.servo_id])) if j.servo_id in raws
+            else None for j in self.model.joints)
+        g = self.model.gripper.servo_id
+        gripper = self.model.servo(g).from_raw(raws[g]) if g in raws else None
+        return DecodedMove(t, duration_ms, raws, joints, gripper, line)
+
+
+def read_records(lines: Iterable[str], source: str = "<trace>") -> Iterable[tuple[int, dict]]:
+    for number, text in enumerate(lines, 1):
+        if not text.strip():
+            continue
+        try:
+            rec = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{source}:{number}: not JSON: {exc.msg}") from None
+        if not isinstance(rec, dict) or rec.get("op") not in OPS or not isinstance(rec.get("data", []), list):
+            raise ValueError(f"{source}:{number}: not a bus-trace record")
+        yield number, rec
+
+
+def decode_moves(source, model: RobotModel | None = None) -> list[DecodedMove]:
+    """Moves from a trace: a path, a list of JSON lines, or a list of records/Transactions."""
+    decoder = TraceDecoder(model or load())
+    if isinstance(source, (str, bytes)) or hasattr(source, "__fspath__"):
+        with open(source, encoding="utf-8") as fh:
+            for number, rec in read_records(fh, str(source)):
+                decoder.feed(rec, number)
+    else:
+        for number, item in enumerate(source, 1):
+            if isinstance(item, Transaction):
+                item = item.to_dict()
+            elif isinstance(item, str):
+                item = json.loads(item)
+            decoder.feed(item, number)
+    return decoder.moves
+
+
+def commanded_poses(moves: list[DecodedMove], model: RobotModel | None = None):
+    """The full joint vector and gripper after each move (single-servo moves update one value)."""
+    model = model or load()
+    joints: list[float | None] = [None] * model.dof
+    gripper: float | None = None
+    out = []
+    for m in moves:
+        joints = [new if new is not None else old for new, old in zip(m.joints_deg, joints)]
+        gripper = m.gripper_deg if m.gripper_deg is not None else gripper
+        out.append((tuple(joints), gripper))
+    return out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m runtime.motor.trace",
+                                description="Print the moves a bus trace commanded, in model joint angles.")
+    p.add_argument("trace", help="a --bus-trace file (JSON lines)")
+    p.add_argument("--json", action="store_true", help="one JSON object per move")
+    args = p.parse_args(argv)
+    try:
+        moves = decode_moves(args.trace)
+    except (OSError, ValueError) as exc:
+        print(f"trace: error: {exc}", file=sys.stderr)
+        return 2
+    for m in moves:
+        if args.json:
+            print(json.dumps({"t": m.t, "duration_ms": m.duration_ms, "joints_deg": list(m.joints_deg),
+                              "gripper_deg": m.gripper_deg, "raw": m.raws}))
+        else:
+            joints = " ".join("-" if v is None else f"{v:8.3f}" for v in m.joints_deg)
+            grip = "-" if m.gripper_deg is None else f"{m.gripper_deg:.3f}"
+            print(f"t={m.t:9.3f}s  {m.duration_ms:5d} ms  joints {joints}  gripper {grip}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
