@@ -152,7 +152,7 @@ SUGAR = ("IF", "ELSE", "ENDIF", "LOOP", "ENDLOOP")
 COMPARISONS = {"==": Cond.EQ, "!=": Cond.NE, "<": Cond.LT, "<=": Cond.LE, ">": Cond.GT, ">=": Cond.GE}
 INVERSE = {Cond.EQ: Cond.NE, Cond.NE: Cond.EQ, Cond.LT: Cond.GE, Cond.GE: Cond.LT,
            Cond.GT: Cond.LE, Cond.LE: Cond.GT}
-DIRECTIVES = (".target", ".var", ".sub", ".endsub", ".line", ".nodebug")
+DIRECTIVES = (".target", ".var", ".sub", ".endsub", ".line", ".nodebug", ".source")
 RESERVED = frozenset({*(op.name for op in Op), *BRANCH_MNEMONICS, *SUGAR, "OPEN", "CLOSE", "SET", "FIND",
                       "FOLLOW", *SIGNAL_NAMES})
 

@@ -123,12 +123,26 @@ _TRANSFORMER = _ToObjects()
 
 def parse_line(number: int, text: str) -> Line | SyntaxProblem:
     """One source line -> a Line, or the first syntax problem on it."""
+    source = _source_directive(number, text)
+    if source is not None:
+        return source
     try:
         tree = _lark().parse(text)
     except UnexpectedInput as exc:
         return SyntaxProblem(number, exc.column if exc.column and exc.column > 0 else 1, _describe(exc, text))
     label, statement = _TRANSFORMER.transform(tree)
     return Line(number, text, None if label is None else str(label), 0 if label is None else label.column, statement)
+
+
+def _source_directive(number: int, text: str) -> Line | None:
+    """`.source NAME`: the rest of the line, verbatim, is the source file's name (it may hold any character)."""
+    stripped = text.lstrip()
+    if stripped[:7].lower() != ".source" or (len(stripped) > 7 and not stripped[7].isspace()):
+        return None
+    col = len(text) - len(stripped) + 1
+    rest = stripped[7:].strip()
+    operands = (Operand((Word("raw", rest, col + 8),)),) if rest else ()
+    return Line(number, text, statement=Statement("directive", ".source", col, operands))
 
 
 def parse(source: str) -> ParsedSource:

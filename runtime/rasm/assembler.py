@@ -1,0 +1,814 @@
+"""RASM text -> Program, in two passes.
+
+Pass 1 walks the lines: it lowers IF/ELSE/ENDIF and LOOP/ENDLOOP to CMP/B, gives variables their
+slots (in order of first appearance), binds labels to program counters and collects targets.
+Pass 2 resolves labels and targets, fills the constant and number pools and encodes the records.
+Every problem is collected; the caller gets all of them at once.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from robot_description import RobotModel
+
+from ..errors import EXIT_USAGE, UserError
+from . import isa
+from .binary import Constant, DebugInfo, Program, encode, round_f32
+from .isa import Cond, ConstKind, GripMode, IOMode, Kind, Op
+from .parser import Line, Operand, Statement, Word, parse
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    severity: str  # "error" or "warning"
+    line: int
+    col: int
+    message: str
+
+    def format(self, filename: str, source_lines: list[str]) -> str:
+        text = source_lines[self.line - 1] if 0 < self.line <= len(source_lines) else ""
+        caret = " " * (max(self.col, 1) - 1) + "^"
+        return f"{filename}:{self.line}:{self.col}: {self.severity}: {self.message}\n{text}\n{caret}"
+
+
+class AssemblyError(UserError):
+    """All the errors of one run, each with its source line and a caret."""
+
+    def __init__(self, report: str, diagnostics: list[Diagnostic]):
+        super().__init__(report, exit_code=EXIT_USAGE)
+        self.report = report
+        self.diagnostics = diagnostics
+
+    def __str__(self) -> str:
+        return self.report
+
+
+@dataclass
+class Assembly:
+    program: Program
+    warnings: list[Diagnostic]
+    filename: str
+    source_lines: list[str]
+
+    def to_bytes(self) -> bytes:
+        return encode(self.program)
+
+    def warning_report(self) -> str:
+        return "\n".join(w.format(self.filename, self.source_lines) for w in self.warnings)
+
+
+@dataclass(eq=False)
+class _Label:
+    """A jump target: a user label (with a name) or one the sugar made (without)."""
+
+    name: str | None
+    line: int = 0
+    col: int = 0
+    pc: int | None = None
+    used: bool = False
+    is_sub: bool = False
+
+
+@dataclass
+class _Pending:
+    op: Op
+    line: int
+    col: int
+    variant: int = 0
+    x: object = None  # resolved in pass 2: slot, ('target', ...), _Label, int
+    y: object = None  # values: ('var', slot) | ('num', float) | None
+    z: object = None
+    implicit: bool = False
+
+
+@dataclass
+class _Block:
+    kind: str  # IF or LOOP
+    line: int
+    col: int
+    else_label: _Label | None = None
+    end_label: _Label | None = None
+    top_label: _Label | None = None
+    counter: int | None = None
+    has_else: bool = False
+
+
+@dataclass
+class _TargetRef:
+    name: str | None
+    literal: Constant | None
+    line: int
+    col: int
+    speed: bool = False
+
+
+class _Assembler:
+    def __init__(self, model: RobotModel, kinematics, filename: str):
+        self.model = model
+        self.kin = kinematics
+        self.filename = filename
+        self.diags: list[Diagnostic] = []
+        self.code: list[_Pending] = []
+        self.vars: dict[str, int] = {}
+        self.var_sites: dict[str, tuple[int, int]] = {}
+        self.labels: dict[str, _Label] = {}
+        self.label_order: list[_Label] = []
+        self.targets: dict[str, tuple[Constant, int, int]] = {}
+        self.blocks: list[_Block] = []
+        self.pending_labels: list[_Label] = []  # bound to the next instruction
+        self.in_sub: _Label | None = None
+        self.strip = False
+        self.source_name = filename
+        self.line_offset = 0  # set by `.line N`, as C's #line: the next source line is numbered N
+        self.all_names: set[str] = set()
+        self.loop_counter = 0
+
+    # ------------------------------------------------------------ diagnostics
+    def error(self, line: int, col: int, message: str) -> None:
+        self.diags.append(Diagnostic("error", line, col, message))
+
+    def warn(self, line: int, col: int, message: str) -> None:
+        self.diags.append(Diagnostic("warning", line, col, message))
+
+    # ------------------------------------------------------------ pass 1
+    def emit(self, p: _Pending) -> None:
+        p.line += self.line_offset
+        for label in self.pending_labels:
+            label.pc = len(self.code)
+        self.pending_labels.clear()
+        self.code.append(p)
+
+    def bind(self, label: _Label) -> None:
+        self.pending_labels.append(label)
+
+    def falls_through(self) -> bool:
+        if self.pending_labels or not self.code:
+            return True
+        last = self.code[-1]
+        return not (isa.SPECS[last.op].ends_flow or (last.op is Op.B and last.variant == Cond.AL))
+
+    def define_label(self, name: str, line: int, col: int, is_sub: bool = False) -> _Label | None:
+        existing = self.labels.get(name)
+        if existing is not None and existing.line:
+            self.error(line, col, f"label '{name}' is already defined on line {existing.line}")
+            return None
+        label = existing or _Label(name)
+        label.line, label.col, label.is_sub = line, col, is_sub
+        self.labels[name] = label
+        self.label_order.append(label)
+        self.bind(label)
+        return label
+
+    def label_ref(self, word: Word, line: int):
+        if word.kind == "pc":
+            return word.value
+        if word.kind != "name":
+            self.error(line, word.col, f"expected a label, found '{word.text}'")
+            return None
+        label = self.labels.get(word.text)
+        if label is None:
+            label = self.labels[word.text] = _Label(word.text, 0, 0)
+        label.used = True
+        if label.line == 0:
+            label.col = label.col or word.col
+            self.var_sites.setdefault(f"label:{word.text}", (line, word.col))
+        return label
+
+    def variable(self, word: Word, line: int, *, create: bool = True) -> int | None:
+        if word.kind != "name":
+            self.error(line, word.col, f"expected a variable name, found '{word.text}'")
+            return None
+        name = word.text
+        if name.upper() in isa.RESERVED:
+            self.error(line, word.col, f"'{name}' is a reserved word and cannot be a variable")
+            return None
+        if name not in self.vars:
+            self.vars[name] = len(self.vars)
+            self.var_sites[name] = (line, word.col)
+        return self.vars[name]
+
+    def track_group(self, word: Word, line: int) -> int | None:
+        """TRACK writes five consecutive variables: base, base.x, base.y, base.area, base.centred."""
+        if word.kind != "name" or word.text.upper() in isa.RESERVED:
+            self.error(line, word.col, f"expected a variable name for TRACK's results, found '{word.text}'")
+            return None
+        names = [word.text] + [f"{word.text}.{f}" for f in isa.TRACK_FIELDS]
+        known = [n in self.vars for n in names]
+        if not any(known):
+            for n in names:
+                self.vars[n] = len(self.vars)
+                self.var_sites[n] = (line, word.col)
+        elif not all(known) or [self.vars[n] for n in names] != list(range(self.vars[names[0]],
+                                                                            self.vars[names[0]] + len(names))):
+            self.error(line, word.col, f"TRACK needs fresh variables: '{word.text}' or one of its fields "
+                                       f"({', '.join(names[1:])}) is already used elsewhere")
+            return None
+        return self.vars[names[0]]
+
+    def value(self, word: Word, line: int):
+        if word.kind == "number":
+            return ("num", word.value)
+        if word.kind == "name":
+            slot = self.variable(word, line)
+            return None if slot is None else ("var", slot)
+        self.error(line, word.col, f"expected a variable or a number, found '{word.text}'")
+        return None
+
+    def target(self, word: Word, line: int) -> _TargetRef | None:
+        if word.kind == "name":
+            if word.text.upper() in isa.RESERVED:
+                self.error(line, word.col, f"expected a target, found the keyword '{word.text}'")
+                return None
+            return _TargetRef(word.text, None, line, word.col)
+        if word.kind == "target":
+            const = self.literal(word, line)
+            return None if const is None else _TargetRef(None, const, line, word.col)
+        self.error(line, word.col, f"expected a target (a name, J(...) or P(...)), found '{word.text}'")
+        return None
+
+    def literal(self, word: Word, line: int) -> Constant | None:
+        letter, values = word.value
+        kind = {"J": ConstKind.JOINTS, "P": ConstKind.POSE}.get(letter)
+        if kind is None:
+            self.error(line, word.col, f"unknown target form '{word.text}(...)': use J(j1..j5) or P(x, y, z, pitch, roll)")
+            return None
+        if len(values) != 5:
+            what = "five joint angles" if kind is ConstKind.JOINTS else "x, y, z, pitch and roll"
+            self.error(line, word.col, f"{letter}(...) takes {what}, found {len(values)} numbers")
+            return None
+        if not all(math.isfinite(v) for v in values):
+            self.error(line, word.col, "target values must be finite")
+            return None
+        const = Constant(kind, tuple(round_f32(v) for v in values))
+        problem = self.check_reach(const)
+        if problem:
+            self.error(line, word.col, problem)
+            return None
+        return const
+
+    def check_reach(self, const: Constant) -> str | None:
+        if const.kind is ConstKind.JOINTS:
+            bad = self.model.limit_violations(const.values)
+            return f"target outside the joint limits: {'; '.join(bad)}" if bad else None
+        x, y, z, pitch, roll = const.values
+        result = self.kin.ik((x, y, z), pitch, roll)
+        if result.valid:
+            return None
+        if result.solutions:
+            worst = result.solutions[0].violations
+            return f"pose not reachable within the joint limits: {'; '.join(worst) or result.reason}"
+        return f"pose not reachable: {result.reason or 'no inverse kinematics solution'}"
+
+    # ------------------------------------------------------------ lines
+    def line(self, ln: Line) -> None:
+        if ln.label is not None:
+            self.define_label(ln.label, ln.number, ln.label_col)
+        st = ln.statement
+        if st is None:
+            return
+        if st.kind == "directive":
+            self.directive(ln.number, st)
+            return
+        name = st.name.upper()
+        if name in isa.SUGAR:
+            self.sugar(ln.number, st, name)
+        elif name in isa.BRANCH_MNEMONICS:
+            self.branch(ln.number, st, isa.BRANCH_MNEMONICS[name])
+        elif name in Op.__members__:
+            self.instruction(ln.number, st, Op[name])
+        else:
+            self.error(ln.number, st.col, f"unknown instruction '{st.name}'")
+
+    def single(self, ln: int, operand: Operand, what: str) -> Word | None:
+        if len(operand.words) != 1:
+            self.error(ln, operand.words[1].col, f"expected one {what}, found '{operand.words[1].text}' after it "
+                                                  "(missing comma?)")
+            return None
+        return operand.words[0]
+
+    def count(self, ln: int, st: Statement, low: int, high: int, usage: str) -> bool:
+        n = len(st.operands)
+        if low <= n <= high:
+            return True
+        col = st.operands[high].col if n > high else st.col
+        self.error(ln, col, f"{st.name.upper()} takes {usage}")
+        return False
+
+    def instruction(self, ln: int, st: Statement, op: Op) -> None:
+        ops = st.operands
+        p = _Pending(op, ln, st.col)
+        if op in (Op.HALT, Op.RET):
+            if not self.count(ln, st, 0, 0, "no operands"):
+                return
+        elif op in (Op.MOVJ, Op.MOVL):
+            if not self.count(ln, st, 1, 1, "one target"):
+                return
+            w = self.single(ln, ops[0], "target")
+            p.x = w and self.target(w, ln)
+        elif op is Op.MOVC:
+            if not self.count(ln, st, 2, 2, "two targets: via, end"):
+                return
+            wv, we = self.single(ln, ops[0], "target"), self.single(ln, ops[1], "target")
+            p.x, p.y = wv and self.target(wv, ln), we and self.target(we, ln)
+        elif op is Op.SPEED:
+            p.x = self.speed(ln, st)
+        elif op is Op.GRIP:
+            if not self.count(ln, st, 1, 1, "OPEN, CLOSE or an angle"):
+                return
+            w = self.single(ln, ops[0], "gripper setting")
+            if w is None:
+                return
+            mode = {"OPEN": GripMode.OPEN, "CLOSE": GripMode.CLOSE}.get(w.text.upper()) if w.kind == "name" else None
+            if mode is not None:
+                p.variant = mode
+            else:
+                p.y = self.value(w, ln)
+                g = self.model.gripper
+                if p.y and p.y[0] == "num" and not (g.min_deg <= p.y[1] <= g.max_deg):
+                    self.error(ln, w.col, f"gripper angle {w.text} outside {g.min_deg:g}..{g.max_deg:g} deg")
+        elif op is Op.WAIT:
+            if not self.count(ln, st, 1, 1, "one duration in milliseconds"):
+                return
+            w = self.single(ln, ops[0], "duration")
+            p.y = w and self.value(w, ln)
+        elif op is Op.MOV:
+            if not self.count(ln, st, 2, 2, "dest, value"):
+                return
+            wd, wa = self.single(ln, ops[0], "variable"), self.single(ln, ops[1], "value")
+            p.y = wa and self.value(wa, ln)  # read before the write: `MOV x, x` declares nothing new
+            p.x = wd and self.variable(wd, ln)
+        elif op in (Op.ADD, Op.SUB, Op.MUL):
+            if not self.count(ln, st, 2, 3, "dest, a, b (or dest, b for dest = dest op b)"):
+                return
+            words = [self.single(ln, o, "value") for o in ops]
+            if None in words:
+                return
+            if len(words) == 2:
+                words = [words[0], words[0], words[1]]
+            p.x = self.variable(words[0], ln)
+            p.y, p.z = self.value(words[1], ln), self.value(words[2], ln)
+        elif op is Op.CMP:
+            if not self.count(ln, st, 2, 2, "two values"):
+                return
+            wa, wb = self.single(ln, ops[0], "value"), self.single(ln, ops[1], "value")
+            p.y, p.z = wa and self.value(wa, ln), wb and self.value(wb, ln)
+        elif op is Op.CALL:
+            if not self.count(ln, st, 1, 1, "one label"):
+                return
+            w = self.single(ln, ops[0], "label")
+            p.x = w and self.label_ref(w, ln)
+        elif op is Op.IO:
+            if not self.io(ln, st, p):
+                return
+        elif op is Op.TRACK:
+            if not self.track(ln, st, p):
+                return
+        self.emit(p)
+
+    def branch(self, ln: int, st: Statement, cond: Cond) -> None:
+        if not self.count(ln, st, 1, 1, "one label"):
+            return
+        w = self.single(ln, st.operands[0], "label")
+        p = _Pending(Op.B, ln, st.col, variant=cond, x=w and self.label_ref(w, ln))
+        self.emit(p)
+
+    def speed(self, ln: int, st: Statement):
+        if not self.count(ln, st, 4, 4, "four values: joint deg/s, joint deg/s^2, linear mm/s, linear mm/s^2 "
+                                        "(* keeps one)"):
+            return None
+        values = []
+        for operand in st.operands:
+            w = self.single(ln, operand, "speed")
+            if w is None:
+                return None
+            if w.kind == "keep":
+                values.append(math.nan)
+            elif w.kind == "number" and math.isfinite(w.value) and w.value > 0:
+                values.append(round_f32(w.value))
+            else:
+                self.error(ln, w.col, f"a speed must be a positive number or *, found '{w.text}'")
+                return None
+        return _TargetRef(None, Constant(ConstKind.SPEED, (*values, 0.0)), ln, st.col, speed=True)
+
+    def signal(self, ln: int, word: Word, allowed: tuple[int, ...], what: str) -> int | None:
+        if word.kind == "name" and word.text.upper() in isa.SIGNAL_NAMES:
+            number = isa.SIGNAL_NAMES[word.text.upper()]
+        elif word.kind == "number" and word.value.is_integer():
+            number = int(word.value)
+        else:
+            self.error(ln, word.col, f"expected a signal number or name, found '{word.text}'")
+            return None
+        if number not in allowed:
+            self.error(ln, word.col, f"signal {word.text} is not {what} ({', '.join(map(str, allowed))})")
+            return None
+        return number
+
+    def io(self, ln: int, st: Statement, p: _Pending) -> bool:
+        usage = "SET signal, value or WAIT input, value[, timeout_ms]"
+        if not st.operands or len(st.operands[0].words) != 2 or st.operands[0].words[0].kind != "name":
+            self.error(ln, st.operands[0].col if st.operands else st.col, f"IO takes {usage}")
+            return False
+        mode_word, sig_word = st.operands[0].words
+        mode = {"SET": IOMode.SET, "WAIT": IOMode.WAIT}.get(mode_word.text.upper())
+        if mode is None:
+            self.error(ln, mode_word.col, f"IO takes {usage}")
+            return False
+        p.variant = mode
+        high = 2 if mode is IOMode.SET else 3
+        if not self.count(ln, st, 2, high, usage):
+            return False
+        if mode is IOMode.SET:
+            p.x = self.signal(ln, sig_word, isa.OUTPUT_SIGNALS, "an output")
+        else:
+            p.x = self.signal(ln, sig_word, isa.INPUT_SIGNALS, "an input")
+        words = [self.single(ln, o, "value") for o in st.operands[1:]]
+        if None in words:
+            return False
+        p.y = self.value(words[0], ln)
+        if p.y and p.y[0] == "num" and p.x is not None:
+            self.check_signal_value(ln, words[0], p.x, p.y[1], mode)
+        if len(words) > 1:
+            p.z = self.value(words[1], ln)
+        return True
+
+    def check_signal_value(self, ln: int, word: Word, signal: int, value: float, mode: IOMode) -> None:
+        ok = value.is_integer() and (
+            value in (0, 1) if signal == isa.SIGNAL_NAMES["GRIPPER"] or mode is IOMode.WAIT else
+            0 <= value <= 0xFFFFFF if signal == isa.SIGNAL_NAMES["LED"] else 0 <= value <= 255)
+        if not ok:
+            self.error(ln, word.col, f"bad value {word.text} for signal {signal} (see the signal table)")
+
+    def track(self, ln: int, st: Statement, p: _Pending) -> bool:
+        usage = "FIND colour, var or FOLLOW colour, var, ms"
+        first = st.operands[0].words if st.operands else ()
+        if len(first) != 2 or any(w.kind != "name" for w in first):
+            self.error(ln, st.operands[0].col if st.operands else st.col, f"TRACK takes {usage}")
+            return False
+        mode, colour = first[0].text.upper(), first[1].text.lower()
+        if mode not in ("FIND", "FOLLOW"):
+            self.error(ln, first[0].col, f"TRACK takes {usage}")
+            return False
+        if colour not in isa.COLORS:
+            self.error(ln, first[1].col, f"unknown colour '{first[1].text}' (choose {', '.join(isa.COLORS)})")
+            return False
+        follow = mode == "FOLLOW"
+        if not self.count(ln, st, 3 if follow else 2, 3 if follow else 2, usage):
+            return False
+        p.variant = (isa.COLORS.index(colour) << 1) | (isa.TRACK_FOLLOW_BIT if follow else 0)
+        w = self.single(ln, st.operands[1], "variable")
+        p.x = w and self.track_group(w, ln)
+        if follow:
+            wd = self.single(ln, st.operands[2], "duration")
+            p.y = wd and self.value(wd, ln)
+        return True
+
+    # ------------------------------------------------------------ sugar
+    def sugar(self, ln: int, st: Statement, name: str) -> None:
+        if name == "IF":
+            self.sugar_if(ln, st)
+        elif name == "ELSE":
+            block = self.blocks[-1] if self.blocks else None
+            if not self.count(ln, st, 0, 0, "no operands"):
+                return
+            if block is None or block.kind != "IF" or block.has_else:
+                self.error(ln, st.col, "ELSE without an open IF")
+                return
+            self.emit(_Pending(Op.B, ln, st.col, variant=Cond.AL, x=block.end_label))
+            block.has_else = True
+            self.bind(block.else_label)
+        elif name == "ENDIF":
+            if not self.count(ln, st, 0, 0, "no operands"):
+                return
+            if not self.blocks or self.blocks[-1].kind != "IF":
+                self.error(ln, st.col, "ENDIF without an open IF")
+                return
+            block = self.blocks.pop()
+            if not block.has_else:
+                self.bind(block.else_label)
+            self.bind(block.end_label)
+        elif name == "LOOP":
+            self.sugar_loop(ln, st)
+        elif name == "ENDLOOP":
+            if not self.count(ln, st, 0, 0, "no operands"):
+                return
+            if not self.blocks or self.blocks[-1].kind != "LOOP":
+                self.error(ln, st.col, "ENDLOOP without an open LOOP")
+                return
+            block = self.blocks.pop()
+            if block.counter is not None:
+                c = ("var", block.counter)
+                self.emit(_Pending(Op.SUB, ln, st.col, x=block.counter, y=c, z=("num", 1.0)))
+            self.emit(_Pending(Op.B, ln, st.col, variant=Cond.AL, x=block.top_label))
+            if block.end_label is not None:
+                self.bind(block.end_label)
+
+    def sugar_if(self, ln: int, st: Statement) -> None:
+        block = _Block("IF", ln, st.col, else_label=_Label(None), end_label=_Label(None))
+        self.blocks.append(block)  # pushed even when malformed, so ENDIF still matches
+        words = st.operands[0].words if len(st.operands) == 1 else ()
+        if len(words) != 3 or words[1].kind != "compop":
+            self.error(ln, st.operands[0].col if st.operands else st.col,
+                       "IF takes a comparison: IF a OP b, with OP one of == != < <= > >=")
+            return
+        a, b = self.value(words[0], ln), self.value(words[2], ln)
+        cond = isa.COMPARISONS[words[1].text]
+        self.emit(_Pending(Op.CMP, ln, st.col, y=a, z=b))
+        self.emit(_Pending(Op.B, ln, st.col, variant=isa.INVERSE[cond], x=block.else_label))
+
+    def sugar_loop(self, ln: int, st: Statement) -> None:
+        block = _Block("LOOP", ln, st.col, top_label=_Label(None))
+        self.blocks.append(block)
+        if not st.operands:
+            self.bind(block.top_label)
+            return
+        if not self.count(ln, st, 0, 1, "one count (or none: forever)"):
+            return
+        w = self.single(ln, st.operands[0], "count")
+        count = w and self.value(w, ln)
+        if count is None:
+            return
+        if count[0] == "num" and (not count[1].is_integer() or count[1] < 0):
+            self.error(ln, w.col, f"LOOP count must be a whole number >= 0, found '{w.text}'")
+        block.counter = self.fresh_counter(ln, w.col)
+        block.end_label = _Label(None)
+        self.emit(_Pending(Op.MOV, ln, st.col, x=block.counter, y=count))
+        self.bind(block.top_label)
+        self.emit(_Pending(Op.CMP, ln, st.col, y=("var", block.counter), z=("num", 0.0)))
+        self.emit(_Pending(Op.B, ln, st.col, variant=Cond.LE, x=block.end_label))
+
+    def fresh_counter(self, ln: int, col: int) -> int:
+        while True:
+            self.loop_counter += 1
+            name = f"_loop{self.loop_counter}"
+            if name not in self.all_names:
+                self.vars[name] = len(self.vars)
+                self.var_sites[name] = (ln, col)
+                return self.vars[name]
+
+    # ------------------------------------------------------------ directives
+    def directive(self, ln: int, st: Statement) -> None:
+        name = st.name.lower()
+        ops = st.operands
+        if name == ".target":
+            words = ops[0].words if len(ops) == 1 else ()
+            if len(words) != 2 or words[0].kind != "name" or words[1].kind != "target":
+                self.error(ln, st.col, ".target takes a name and a target: .target home J(0, 0, 0, -90, 0)")
+                return
+            tname = words[0].text
+            if tname.upper() in isa.RESERVED:
+                self.error(ln, words[0].col, f"'{tname}' is a reserved word and cannot name a target")
+                return
+            if tname in self.targets:
+                self.error(ln, words[0].col, f"target '{tname}' is already defined on line {self.targets[tname][1]}")
+                return
+            const = self.literal(words[1], ln)
+            if const is not None:
+                self.targets[tname] = (const, ln, words[0].col)
+            else:
+                self.targets[tname] = (None, ln, words[0].col)
+        elif name == ".var":
+            if len(ops) != 1 or len(ops[0].words) != 1:
+                self.error(ln, st.col, ".var takes one variable name")
+                return
+            self.variable(ops[0].words[0], ln)
+        elif name == ".sub":
+            if len(ops) != 1 or len(ops[0].words) != 1 or ops[0].words[0].kind != "name":
+                self.error(ln, st.col, ".sub takes one name")
+                return
+            self.close_region(ln, st.col)
+            word = ops[0].words[0]
+            label = self.define_label(word.text, ln, word.col, is_sub=True)
+            self.in_sub = label or _Label(word.text)
+        elif name == ".endsub":
+            if ops:
+                self.error(ln, ops[0].col, ".endsub takes no operands")
+            if self.in_sub is None:
+                self.error(ln, st.col, ".endsub without .sub")
+                return
+            self.close_region(ln, st.col)
+        elif name == ".line":
+            w = ops[0].words[0] if len(ops) == 1 and len(ops[0].words) == 1 else None
+            if w is None or w.kind != "number" or not w.value.is_integer() or not 0 <= w.value <= 0xFFFFFFFF:
+                self.error(ln, st.col, ".line takes one line number")
+                return
+            self.line_offset = int(w.value) - (ln + 1)
+        elif name == ".nodebug":
+            self.strip = True
+        elif name == ".source":
+            if not ops:
+                self.error(ln, st.col, ".source takes the source file's name")
+                return
+            self.source_name = ops[0].words[0].text
+        else:
+            self.error(ln, st.col, f"unknown directive '{st.name}' (known: {', '.join(isa.DIRECTIVES)})")
+
+    def close_region(self, ln: int, col: int, at_end: bool = False) -> None:
+        """End the main program or a subprogram: close it with HALT/RET if it could run on."""
+        for block in self.blocks:
+            closer = "ENDIF" if block.kind == "IF" else "ENDLOOP"
+            where = "at the end of the file" if at_end else f"before the subprogram on line {ln}"
+            self.error(block.line, block.col, f"{block.kind} without {closer} {where}")
+        self.blocks.clear()
+        if self.falls_through():
+            op = Op.RET if self.in_sub is not None else Op.HALT
+            self.emit(_Pending(op, ln, col, implicit=True))
+        self.in_sub = None
+
+
+def _collect_names(lines: list[Line]) -> set[str]:
+    names = set()
+    for ln in lines:
+        if ln.label:
+            names.add(ln.label)
+        if ln.statement:
+            for operand in ln.statement.operands:
+                names.update(w.text for w in operand.words if w.kind == "name")
+    return names
+
+
+def assemble(source: str, model: RobotModel, kinematics=None, filename: str = "<input>",
+             source_name: str | None = None) -> Assembly:
+    """Assemble RASM text. Raises AssemblyError with every error (and the warnings) in one report."""
+    if kinematics is None:
+        from ..kinematics import Kinematics
+        kinematics = Kinematics(model)
+    source_lines = source.splitlines()
+    parsed = parse(source)
+    asm = _Assembler(model, kinematics, filename)
+    asm.source_name = source_name if source_name is not None else Path(filename).name
+    for problem in parsed.problems:
+        asm.error(problem.line, problem.col, problem.message)
+    asm.all_names = _collect_names(parsed.lines)
+    for ln in parsed.lines:
+        asm.line(ln)
+    asm.close_region(max(len(source_lines), 1), 1, at_end=True)
+    program = _pass2(asm)
+    errors = [d for d in asm.diags if d.severity == "error"]
+    warnings = [d for d in asm.diags if d.severity == "warning"]
+    key = lambda d: (d.line, d.col)  # noqa: E731
+    if errors:
+        report = "\n".join(d.format(filename, source_lines) for d in sorted(asm.diags, key=key))
+        n = len(errors)
+        report += f"\n{n} error{'s' if n != 1 else ''}"
+        raise AssemblyError(report, sorted(errors, key=key))
+    return Assembly(program, sorted(warnings, key=key), filename, source_lines)
+
+
+def _pass2(asm: _Assembler) -> Program | None:
+    # Named targets first, in declaration order, then literals in order of first use: the
+    # disassembler writes them back in that order, so the pools come out identical.
+    constants: list[Constant] = []
+    const_names: list[str] = []
+    index_of_name: dict[str, int] = {}
+    for name, (const, _ln, _col) in asm.targets.items():
+        if const is not None:
+            index_of_name[name] = len(constants)
+            constants.append(const)
+            const_names.append(name)
+    literal_index: dict[tuple, int] = {}
+    # Speeds come after every target, so a stripped disassembly (which names every target) re-assembles
+    # to the same pool: give target literals their indices first, in order of first use.
+    for p in asm.code:
+        for ref in ((p.x, p.y) if p.op is Op.MOVC else (p.x,) if p.op in (Op.MOVJ, Op.MOVL) else ()):
+            if isinstance(ref, _TargetRef) and ref.literal is not None and ref.literal.key() not in literal_index:
+                literal_index[ref.literal.key()] = len(constants)
+                constants.append(ref.literal)
+                const_names.append("")
+    numbers: list[float] = []
+    number_index: dict[bytes, int] = {}
+    used_targets: set[str] = set()
+
+    def const_ref(ref) -> int:
+        if ref is None:
+            return 0
+        if ref.name is not None:
+            if ref.name not in asm.targets:
+                asm.error(ref.line, ref.col, f"unknown target '{ref.name}'")
+                return 0
+            used_targets.add(ref.name)
+            return index_of_name.get(ref.name, 0)
+        key = ref.literal.key()
+        if key not in literal_index:
+            literal_index[key] = len(constants)
+            constants.append(ref.literal)
+            const_names.append("")
+        return literal_index[key]
+
+    def value_ref(val) -> tuple[Kind, int]:
+        if val is None:
+            return Kind.NONE, 0
+        kind, v = val
+        if kind == "var":
+            return Kind.VAR, v
+        if v.is_integer() and isa.INT16_MIN <= v <= isa.INT16_MAX and not (v == 0 and math.copysign(1, v) < 0):
+            return Kind.INT, int(v) & 0xFFFF
+        key = float(v).hex()
+        if key not in number_index:
+            number_index[key] = len(numbers)
+            numbers.append(float(v))
+        return Kind.NUM, number_index[key]
+
+    def pc_ref(ref, p: _Pending) -> int:
+        if ref is None:
+            return 0
+        if isinstance(ref, int):
+            if ref >= len(asm.code):
+                asm.error(p.line, p.col, f"@{ref} is beyond the program's {len(asm.code)} instructions")
+                return 0
+            return ref
+        if ref.pc is None:
+            if ref.name is not None and ref.line == 0:
+                site = asm.var_sites.get(f"label:{ref.name}", (p.line, p.col))
+                asm.error(site[0], site[1], f"unknown label '{ref.name}'")
+            return 0
+        return ref.pc
+
+    code = []
+    for p in asm.code:
+        x = p.x
+        ky, y = value_ref(p.y) if p.op not in (Op.MOVC,) else (Kind.NONE, 0)
+        kz, z = value_ref(p.z)
+        if p.op in (Op.MOVJ, Op.MOVL, Op.MOVC, Op.SPEED):
+            x = const_ref(p.x)
+            if p.op is Op.MOVC:
+                y = const_ref(p.y)
+        elif p.op in (Op.B, Op.CALL):
+            x = pc_ref(p.x, p)
+        if p.op is Op.TRACK and p.y is None:
+            ky, y = Kind.NONE, 0
+        code.append((int(p.op), isa.mode_byte(p.variant, ky, kz), x or 0, y, z))
+
+    for name in set(asm.targets) & set(asm.vars):
+        line, col = asm.var_sites[name]
+        asm.error(line, col, f"'{name}' names both a target and a variable")
+    _limits(asm, len(code), len(constants), len(numbers))
+    _warnings(asm, code, used_targets)
+    fingerprint = asm.model.fingerprint
+    debug = None
+    if not asm.strip:
+        names = sorted(asm.vars, key=asm.vars.get)
+        labels = [(lab.pc, lab.name) for lab in asm.label_order if lab.pc is not None]
+        debug = DebugInfo(asm.source_name, [p.line for p in asm.code], names, const_names, labels)
+        for name in [asm.source_name, *names, *const_names, *(n for _, n in labels)]:
+            if len(name.encode()) > 255:
+                asm.error(1, 1, f"name longer than 255 bytes: {name[:40]}...")
+    return Program(fingerprint, code, constants, numbers, len(asm.vars), debug)
+
+
+def _limits(asm: _Assembler, n: int, k: int, m: int) -> None:
+    for what, count in (("instructions", n), ("constants", k), ("numbers", m), ("variables", len(asm.vars))):
+        if count > isa.MAX_U16 + 1:
+            asm.error(1, 1, f"too many {what}: {count}, the format holds {isa.MAX_U16 + 1}")
+
+
+def _successors(pc: int, record, n: int) -> list[int]:
+    op, mode, x = Op(record[0]), record[1], record[2]
+    variant = mode >> 4
+    if op in (Op.HALT, Op.RET):
+        return []
+    if op is Op.B:
+        return [x] if variant == Cond.AL else [x, pc + 1]
+    if op is Op.CALL:
+        return [x, pc + 1]
+    return [pc + 1]
+
+
+def _warnings(asm: _Assembler, code, used_targets: set[str]) -> None:
+    for label in asm.label_order:
+        if label.pc is not None and not label.used:
+            what = "subprogram" if label.is_sub else "label"
+            asm.warn(label.line, label.col, f"{what} '{label.name}' is never {'called' if label.is_sub else 'used'}")
+    for name, (_const, line, col) in asm.targets.items():
+        if name not in used_targets:
+            asm.warn(line, col, f"target '{name}' is never used")
+    if any(d.severity == "error" for d in asm.diags):
+        return
+    n = len(code)
+    reached = [False] * n
+    todo = [0] if n else []
+    while todo:
+        pc = todo.pop()
+        if pc >= n or reached[pc]:
+            continue
+        reached[pc] = True
+        todo.extend(_successors(pc, code[pc], n))
+    pc = 0
+    while pc < n:
+        if not reached[pc] and not asm.code[pc].implicit:
+            p = asm.code[pc]
+            asm.warn(p.line, p.col, "unreachable code")
+            while pc < n and not reached[pc]:
+                pc += 1
+        pc += 1
+
+
+def assemble_file(path: str | Path, model: RobotModel, kinematics=None) -> Assembly:
+    try:
+        source = Path(path).read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise UserError("not a text file (expected UTF-8 RASM source)", file=str(path)) from None
+    except OSError as exc:
+        raise UserError(f"cannot read: {exc.strerror or exc}", file=str(path)) from None
+    return assemble(source, model, kinematics, filename=str(path))

@@ -1,0 +1,343 @@
+"""The .rbin format: header, fixed-width instruction records, constant pool, number pool, debug section.
+
+    offset size  field
+    0      4     magic "RASM"
+    4      2     format version (u16)
+    6      2     flags (u16): bit 0 debug section present, bit 1 line numbers are u32 (else u16)
+    8      8     robot fingerprint (robot_description.load().fingerprint)
+    16     4     instruction count n (u32)
+    20     4     constant count k (u32)
+    24     4     number count m (u32)
+    28     4     variable count v (u32)
+    32     4     debug section size d (u32)
+    36     4     CRC32 of bytes 0..35 and of the whole body
+    40     8n    instructions: opcode u8, mode u8, x u16, y u16, z u16
+           24k   constants: kind u8, 3 zero bytes, five float32
+           8m    numbers: float64
+           d     debug: source name, a line per instruction, variable names, constant names, labels
+
+All integers are little-endian. The loader verifies everything before a program may run.
+"""
+from __future__ import annotations
+
+import math
+import struct
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from robot_description import RobotModel
+
+from ..errors import EXIT_INVALID, UserError
+from . import isa
+from .isa import Cond, ConstKind, GripMode, IOMode, Kind, Op
+
+HEADER = struct.Struct("<4sHH8sIIIIII")
+HEADER_SIZE = HEADER.size  # 40
+CONSTANT = struct.Struct("<B3x5f")
+NUMBER = struct.Struct("<d")
+FLAG_DEBUG = 1
+FLAG_WIDE_LINES = 2
+
+
+@dataclass(frozen=True)
+class Constant:
+    kind: ConstKind
+    values: tuple[float, ...]  # five values, already rounded to float32
+
+    def key(self) -> tuple:
+        return (int(self.kind), np.asarray(self.values, dtype=np.float32).tobytes())
+
+
+@dataclass
+class DebugInfo:
+    source: str = ""
+    lines: list[int] = field(default_factory=list)  # source line of each instruction
+    var_names: list[str] = field(default_factory=list)
+    const_names: list[str] = field(default_factory=list)  # "" for a literal written inline
+    labels: list[tuple[int, str]] = field(default_factory=list)  # (pc, name) in definition order
+
+
+@dataclass
+class Program:
+    """A whole program as the assembler builds it and the loader reads it."""
+
+    fingerprint: bytes
+    code: list[tuple[int, int, int, int, int]]  # (opcode, mode, x, y, z)
+    constants: list[Constant]
+    numbers: list[float]
+    var_count: int
+    debug: DebugInfo | None = None
+
+
+@dataclass
+class LoadedProgram(Program):
+    """A program that passed every check of the loader, bound to the robot it was loaded for."""
+
+    model: RobotModel | None = None
+    size_bytes: int = 0
+
+    def line_of(self, pc: int) -> int | None:
+        if self.debug is None or not (0 <= pc < len(self.debug.lines)):
+            return None
+        return self.debug.lines[pc]
+
+    def var_name(self, slot: int) -> str:
+        if self.debug is not None and slot < len(self.debug.var_names):
+            return self.debug.var_names[slot]
+        return f"v{slot}"
+
+    @property
+    def source(self) -> str | None:
+        return self.debug.source if self.debug and self.debug.source else None
+
+
+def round_f32(value: float) -> float:
+    return float(np.float32(value))
+
+
+# ---------------------------------------------------------------- writing
+
+def encode(program: Program) -> bytes:
+    body = bytearray()
+    for record in program.code:
+        body += isa.RECORD.pack(*record)
+    for const in program.constants:
+        body += CONSTANT.pack(int(const.kind), *const.values)
+    for number in program.numbers:
+        body += NUMBER.pack(number)
+    flags = 0
+    debug = b""
+    if program.debug is not None:
+        wide = any(line > isa.MAX_U16 for line in program.debug.lines)
+        flags = FLAG_DEBUG | (FLAG_WIDE_LINES if wide else 0)
+        debug = _encode_debug(program.debug, wide)
+    body += debug
+    head = HEADER.pack(isa.MAGIC, isa.FORMAT_VERSION, flags, program.fingerprint, len(program.code),
+                       len(program.constants), len(program.numbers), program.var_count, len(debug), 0)
+    crc = zlib.crc32(body, zlib.crc32(head[:36]))
+    return head[:36] + struct.pack("<I", crc) + bytes(body)
+
+
+def _name(text: str) -> bytes:
+    raw = text.encode("utf-8")
+    if len(raw) > 255:
+        raise ValueError(f"name longer than 255 bytes: {text[:40]}...")
+    return bytes([len(raw)]) + raw
+
+
+def _encode_debug(debug: DebugInfo, wide: bool) -> bytes:
+    out = bytearray(_name(debug.source))
+    out += struct.pack(f"<{len(debug.lines)}{'I' if wide else 'H'}", *debug.lines)
+    for name in debug.var_names:
+        out += _name(name)
+    for name in debug.const_names:
+        out += _name(name)
+    out += struct.pack("<I", len(debug.labels))
+    for pc, name in debug.labels:
+        out += struct.pack("<I", pc) + _name(name)
+    return bytes(out)
+
+
+# ---------------------------------------------------------------- reading
+
+def load_program(data: bytes | str | Path, model: RobotModel) -> LoadedProgram:
+    """Read and verify a binary (bytes or a path). Raises UserError with one line saying what is wrong."""
+    where = None
+    if isinstance(data, (str, Path)):
+        where = str(data)
+        try:
+            data = Path(data).read_bytes()
+        except OSError as exc:
+            raise UserError(f"cannot read program: {exc.strerror or exc}", file=where) from None
+    try:
+        return _load(bytes(data), model)
+    except _Bad as exc:
+        raise UserError(str(exc), file=where, exit_code=EXIT_INVALID) from None
+
+
+class _Bad(Exception):
+    pass
+
+
+def _load(data: bytes, model: RobotModel) -> LoadedProgram:
+    if len(data) < HEADER_SIZE:
+        if data[:4] != isa.MAGIC[:len(data[:4])]:
+            raise _Bad("not a RASM binary (bad magic)")
+        raise _Bad(f"truncated: {len(data)} bytes, the header alone takes {HEADER_SIZE}")
+    magic, version, flags, fingerprint, n, k, m, v, d, crc = HEADER.unpack_from(data)
+    if magic != isa.MAGIC:
+        raise _Bad("not a RASM binary (bad magic)")
+    if version != isa.FORMAT_VERSION:
+        raise _Bad(f"format version {version}, this runtime reads version {isa.FORMAT_VERSION}: "
+                   "re-assemble the program with this rasm")
+    expected = HEADER_SIZE + 8 * n + CONSTANT.size * k + NUMBER.size * m + d
+    if len(data) < expected:
+        raise _Bad(f"truncated: {len(data)} bytes, the header announces {expected}")
+    if len(data) > expected:
+        raise _Bad(f"corrupt: {len(data) - expected} unexpected bytes after the end of the program")
+    if zlib.crc32(data[HEADER_SIZE:], zlib.crc32(data[:36])) != crc:
+        raise _Bad("checksum mismatch: the file is corrupt")
+    if flags & ~(FLAG_DEBUG | FLAG_WIDE_LINES) or (d > 0) != bool(flags & FLAG_DEBUG):
+        raise _Bad(f"corrupt: bad flags {flags:#x}")
+    if fingerprint != model.fingerprint:
+        raise _Bad(f"assembled for robot {fingerprint.hex()}, this robot is {model.name} {model.fingerprint.hex()}: "
+                   "re-assemble the program for this robot")
+    off = HEADER_SIZE
+    code = [isa.RECORD.unpack_from(data, off + 8 * i) for i in range(n)]
+    off += 8 * n
+    constants = []
+    for i in range(k):
+        kind, *values = CONSTANT.unpack_from(data, off + CONSTANT.size * i)
+        if kind not in ConstKind._value2member_map_:
+            raise _Bad(f"corrupt: constant {i} has unknown kind {kind}")
+        constants.append(Constant(ConstKind(kind), tuple(values)))
+    off += CONSTANT.size * k
+    numbers = [NUMBER.unpack_from(data, off + 8 * i)[0] for i in range(m)]
+    off += 8 * m
+    debug = _decode_debug(data[off:], n, v, k, bool(flags & FLAG_WIDE_LINES)) if d else None
+    program = LoadedProgram(fingerprint, code, constants, numbers, v, debug, model=model, size_bytes=len(data))
+    _verify(program, model)
+    return program
+
+
+class _Reader:
+    def __init__(self, data: bytes):
+        self.data, self.off = data, 0
+
+    def take(self, size: int) -> bytes:
+        if self.off + size > len(self.data):
+            raise _Bad("corrupt: the debug section is cut short")
+        chunk = self.data[self.off:self.off + size]
+        self.off += size
+        return chunk
+
+    def name(self) -> str:
+        size = self.take(1)[0]
+        try:
+            return self.take(size).decode("utf-8")
+        except UnicodeDecodeError:
+            raise _Bad("corrupt: a name in the debug section is not UTF-8") from None
+
+
+def _decode_debug(data: bytes, n: int, v: int, k: int, wide: bool) -> DebugInfo:
+    r = _Reader(data)
+    source = r.name()
+    fmt = f"<{n}{'I' if wide else 'H'}"
+    lines = list(struct.unpack(fmt, r.take(struct.calcsize(fmt))))
+    var_names = [r.name() for _ in range(v)]
+    const_names = [r.name() for _ in range(k)]
+    (count,) = struct.unpack("<I", r.take(4))
+    labels = []
+    for _ in range(count):
+        (pc,) = struct.unpack("<I", r.take(4))
+        if pc > n:
+            raise _Bad(f"corrupt: label at {pc} beyond the {n} instructions")
+        labels.append((pc, r.name()))
+    if r.off != len(data):
+        raise _Bad("corrupt: unexpected bytes at the end of the debug section")
+    return DebugInfo(source, lines, var_names, const_names, labels)
+
+
+def _verify(p: LoadedProgram, model: RobotModel) -> None:
+    """Every operand in range and of the right kind, every constant sane: nothing the interpreter must re-check."""
+    n, v = len(p.code), p.var_count
+    if n == 0:
+        raise _Bad("corrupt: the program has no instructions")
+    for i, c in enumerate(p.constants):
+        values = c.values
+        if c.kind is ConstKind.SPEED:
+            if any(not math.isnan(x) and not (math.isfinite(x) and x > 0) for x in values[:4]) or values[4] != 0:
+                raise _Bad(f"corrupt: speed constant {i} is not positive")
+        elif not all(math.isfinite(x) for x in values):
+            raise _Bad(f"corrupt: constant {i} is not finite")
+        elif c.kind is ConstKind.JOINTS and model.limit_violations(values):
+            raise _Bad(f"constant {i} outside the joint limits: {'; '.join(model.limit_violations(values))}")
+    if not all(math.isfinite(x) for x in p.numbers):
+        raise _Bad("corrupt: a number is not finite")
+    for pc, (op, mode, x, y, z) in enumerate(p.code):
+        problem = _check_record(p, op, mode, x, y, z, n, v)
+        if problem:
+            raise _Bad(f"corrupt: instruction {pc}: {problem}")
+
+
+def _check_value(p: Program, kind: Kind, value: int) -> str | None:
+    if kind is Kind.VAR and value >= p.var_count:
+        return f"variable {value} beyond {p.var_count}"
+    if kind is Kind.NUM and value >= len(p.numbers):
+        return f"number {value} beyond {len(p.numbers)}"
+    if kind is Kind.NONE and value:
+        return "operand set but marked empty"
+    return None
+
+
+def _check_record(p: Program, op, mode, x, y, z, n, v) -> str | None:
+    if op not in Op._value2member_map_:
+        return f"unknown opcode {op}"
+    op = Op(op)
+    variant, ky, kz = isa.split_mode(mode)
+    wants_y = wants_z = False
+    x_used = True
+    if op in (Op.HALT, Op.RET):
+        x_used = False
+    elif op in (Op.MOVJ, Op.MOVL, Op.MOVC):
+        for idx in ((x, y) if op is Op.MOVC else (x,)):
+            if idx >= len(p.constants) or p.constants[idx].kind not in (ConstKind.JOINTS, ConstKind.POSE):
+                return f"{op.name} target {idx} is not a target"
+        if op is Op.MOVC:
+            if ky is not Kind.NONE or kz is not Kind.NONE or variant or z:
+                return "bad MOVC fields"
+            return None
+    elif op is Op.SPEED:
+        if x >= len(p.constants) or p.constants[x].kind is not ConstKind.SPEED:
+            return "SPEED operand is not a speed constant"
+    elif op is Op.GRIP:
+        if variant not in GripMode._value2member_map_:
+            return f"bad GRIP mode {variant}"
+        wants_y, x_used = variant == GripMode.VALUE, False
+    elif op is Op.WAIT:
+        wants_y, x_used = True, False
+    elif op in (Op.MOV, Op.ADD, Op.SUB, Op.MUL):
+        if x >= v:
+            return f"variable {x} beyond {v}"
+        wants_y, wants_z = True, op is not Op.MOV
+    elif op is Op.CMP:
+        wants_y, wants_z, x_used = True, True, False
+    elif op in (Op.B, Op.CALL):
+        if x >= n:
+            return f"jump to {x} beyond the {n} instructions"
+        if op is Op.B and variant not in Cond._value2member_map_:
+            return f"bad condition {variant}"
+    elif op is Op.IO:
+        if variant == IOMode.SET:
+            if x not in isa.OUTPUT_SIGNALS:
+                return f"IO SET on signal {x}, not an output"
+            wants_y = True
+        elif variant == IOMode.WAIT:
+            if x not in isa.INPUT_SIGNALS:
+                return f"IO WAIT on signal {x}, not an input"
+            wants_y = True
+            wants_z = kz is not Kind.NONE
+        else:
+            return f"bad IO mode {variant}"
+    elif op is Op.TRACK:
+        if (variant >> 1) >= len(isa.COLORS):
+            return f"bad colour {variant >> 1}"
+        if x + len(isa.TRACK_FIELDS) >= v:
+            return "TRACK variables beyond the variable count"
+        wants_y = bool(variant & isa.TRACK_FOLLOW_BIT)
+    if op not in (Op.B, Op.GRIP, Op.IO, Op.TRACK) and variant:
+        return f"{op.name} has a variant"
+    if not x_used and x:
+        return "unused operand set"
+    for wanted, kind, value in ((wants_y, ky, y), (wants_z, kz, z)):
+        if wanted and kind is Kind.NONE:
+            return "a value operand is missing"
+        if not wanted and (kind is not Kind.NONE or value):
+            return "unused operand set"
+        problem = _check_value(p, kind, value)
+        if problem:
+            return problem
+    return None

@@ -1,0 +1,94 @@
+"""`rasm`: assemble, disassemble and check RASM programs.
+
+    rasm asm job.rasm -o job.rbin [--strip]
+    rasm dis job.rbin [-o job.rasm]
+    rasm check job.rasm
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from robot_description import load
+
+from ..cliutil import ArgumentParser, run_main, write_atomic
+from ..errors import EXIT_USAGE
+from .assembler import AssemblyError, assemble_file
+from .binary import encode, load_program
+from .disassembler import disassemble
+
+
+def _assemble(path: str):
+    """Assemble, print warnings; on errors print the whole report and return None."""
+    try:
+        result = assemble_file(path, load())
+    except AssemblyError as exc:
+        print(exc.report, file=sys.stderr)
+        return None
+    if result.warnings:
+        print(result.warning_report(), file=sys.stderr)
+    return result
+
+
+def cmd_asm(args) -> int:
+    result = _assemble(args.source)
+    if result is None:
+        return EXIT_USAGE
+    program = result.program
+    if args.strip:
+        program.debug = None
+    data = encode(program)
+    out = Path(args.output) if args.output else Path(args.source).with_suffix(".rbin")
+    write_atomic(out, data)
+    if not args.quiet:
+        print(f"{out}: {len(program.code)} instructions, {len(program.constants)} constants, "
+              f"{program.var_count} variables, {len(data)} bytes", file=sys.stderr)
+    return 0
+
+
+def cmd_check(args) -> int:
+    result = _assemble(args.source)
+    if result is None:
+        return EXIT_USAGE
+    n = len(result.warnings)
+    print(f"{args.source}: ok, {len(result.program.code)} instructions"
+          + (f", {n} warning{'s' if n != 1 else ''}" if n else ""), file=sys.stderr)
+    return 0
+
+
+def cmd_dis(args) -> int:
+    program = load_program(args.binary, load())
+    text = disassemble(program, title=f"disassembly of {Path(args.binary).name}")
+    if args.output:
+        write_atomic(args.output, text)
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+def build_parser() -> ArgumentParser:
+    parser = ArgumentParser(prog="rasm", description="Assemble, disassemble and check RASM robot programs.")
+    sub = parser.add_subparsers(title="commands", metavar="COMMAND")
+    p = sub.add_parser("asm", help="assemble a .rasm file into a .rbin binary")
+    p.add_argument("source", help="RASM source file")
+    p.add_argument("-o", "--output", help="binary to write (default: the source with .rbin)")
+    p.add_argument("--strip", action="store_true", help="leave out the debug section (names, source lines)")
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
+    p.set_defaults(func=cmd_asm)
+    p = sub.add_parser("dis", help="print the RASM of a binary (it assembles back to the same bytes)")
+    p.add_argument("binary", help=".rbin file")
+    p.add_argument("-o", "--output", help="write the text here instead of standard output")
+    p.set_defaults(func=cmd_dis)
+    p = sub.add_parser("check", help="report errors and warnings only")
+    p.add_argument("source", help="RASM source file")
+    p.set_defaults(func=cmd_check)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return run_main("rasm", build_parser, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
