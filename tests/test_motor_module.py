@@ -326,3 +326,19 @@ def test_open_driver_sim_with_trace(tmp_path, model):
     moves = decode_moves(path, model)
     assert len(moves) == 1 and moves[0].duration_ms == 800
     assert np.allclose(moves[0].joints_deg, [15, 10, 20, -100, 5], atol=0.1)
+
+
+def test_missing_or_forbidden_bus_gives_one_line(monkeypatch):
+    import smbus2
+
+    from runtime.motor.bus import BusUnavailable, open_bus
+    with pytest.raises(BusUnavailable) as info:
+        open_bus(97)  # no such adapter on any machine the tests run on
+    text = str(info.value)
+    assert text.startswith("/dev/i2c-97 does not exist") and "raspi-config" in text and "\n" not in text
+
+    def forbidden(bus):
+        raise PermissionError(errno.EACCES, "Permission denied", f"/dev/i2c-{bus}")
+    monkeypatch.setattr(smbus2, "SMBus", forbidden)
+    with pytest.raises(BusUnavailable, match=r"/dev/i2c-1: permission denied: add the user to the i2c group"):
+        open_bus(1)
