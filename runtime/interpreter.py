@@ -1,0 +1,421 @@
+"""Run a loaded RASM program against the robot's interfaces (Motion, IOPort, VisionPort).
+
+Each instruction is compiled once, when the interpreter is built, into a small Python closure that does
+its work and returns the next program counter: the dispatch table (one builder per opcode, read from
+the ISA) runs at load time, so the loop itself is `pc = code[pc]()`. Variables and every immediate
+operand live in one flat list, so operands are plain indices whatever their kind.
+
+The loader has verified every operand, so nothing here re-checks ranges. Runtime errors (step budget,
+call depth, overflow, a refused move) name the source line from the debug section.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import threading
+from dataclasses import dataclass, replace
+from typing import Callable
+
+
+from .errors import EXIT_INVALID, UserError
+from .kinematics import Kinematics
+from .rasm import isa
+from .rasm.binary import LoadedProgram
+from .rasm.isa import Cond, ConstKind, GripMode, IOMode, Kind, Op
+from .robot import (SIGNAL_GRIPPER, CartesianTarget, IOPort, Motion, MotionRefused, RobotFault, Speed, Stopped,
+                    VisionPort)
+
+log = logging.getLogger(__name__)
+
+_HALT = -1
+_STOP = -2
+
+
+@dataclass
+class RunResult:
+    instructions_executed: int
+    halted: bool  # reached HALT
+    stopped: bool  # a stop request ended the run
+    variables: dict[str, float]
+
+
+class _RuntimeProblem(Exception):
+    """Raised inside an instruction; the run loop adds the source line."""
+
+
+class Interpreter:
+    def __init__(self, program: LoadedProgram, motion: Motion, io: IOPort | None = None,
+                 vision: VisionPort | None = None, on_event: Callable[[dict], None] | None = None,
+                 step_budget: int | None = None, operator_continue: Callable[[], None] | None = None,
+                 kinematics: Kinematics | None = None):
+        self.program = program
+        self.motion = motion
+        self.io = io
+        self.vision = vision
+        self.on_event = on_event
+        self.step_budget = step_budget
+        self.operator_continue = operator_continue
+        self.model = program.model
+        self.kin = kinematics or Kinematics(self.model)
+        self.speed = Speed()
+        self.flag = 0
+        self.stack: list[int] = []
+        self._stop = [False]
+        self._stop_lock = threading.Lock()
+        self._build_memory()
+        self._targets = [self._prepare_target(c) for c in program.constants]
+        self.code = [self._compile(pc, record) for pc, record in enumerate(program.code)]
+        self.code.append(lambda: _HALT)  # running off the end halts
+
+    # ---------------------------------------------------------------- set-up
+    def _build_memory(self) -> None:
+        """Variables first, then one cell per distinct immediate value; operands become indices."""
+        p = self.program
+        self.memory: list[float] = [0.0] * p.var_count
+        cells: dict[tuple[int, int], int] = {}
+        for _op, mode, _x, y, z in p.code:
+            _variant, ky, kz = isa.split_mode(mode)
+            for kind, value in ((ky, y), (kz, z)):
+                if kind in (Kind.INT, Kind.NUM) and (kind, value) not in cells:
+                    cells[(kind, value)] = len(self.memory)
+                    self.memory.append(float(value - 0x10000 if value >= 0x8000 else value) if kind is Kind.INT
+                                       else p.numbers[value])
+        self._cells = cells
+        self._initial = list(self.memory)
+
+    def _cell(self, kind: Kind, value: int) -> int:
+        return value if kind is Kind.VAR else self._cells[(kind, value)]
+
+    def _prepare_target(self, const):
+        """Joint targets keep their joints and get their Cartesian form (for MOVL/MOVC) by FK."""
+        values = tuple(float(v) for v in const.values)
+        if const.kind is ConstKind.JOINTS:
+            pose = self.kin.fk(values)
+            ik = self.kin.ik_pose(pose)
+            return values, CartesianTarget(tuple(float(v) for v in pose[:3, 3]), ik.pitch_deg, ik.roll_deg)
+        if const.kind is ConstKind.POSE:
+            return None, CartesianTarget(values[:3], values[3], values[4])
+        return values, None
+
+    def _joints_for(self, index: int) -> tuple[float, ...]:
+        joints, cart = self._targets[index]
+        if joints is not None:
+            return joints
+        result = self.kin.ik(cart.position_mm, cart.pitch_deg, cart.roll_deg)
+        best = result.nearest(self.motion.joints()) if result.valid else None
+        if best is None:
+            raise _RuntimeProblem(f"pose {cart.position_mm} pitch {cart.pitch_deg:g} roll {cart.roll_deg:g} "
+                                  f"has no solution within the joint limits")
+        return best.joints_deg
+
+    # ---------------------------------------------------------------- compiling
+    def _compile(self, pc: int, record) -> Callable[[], int]:
+        op, mode, x, y, z = record
+        variant, ky, kz = isa.split_mode(mode)
+        return _BUILDERS[Op(op)](self, pc, variant, x, self._cell(ky, y) if ky else None,
+                                 self._cell(kz, z) if kz else None)
+
+    def _event(self, op: str, pc: int) -> None:
+        if self.on_event is not None:
+            self.on_event({"op": op, "line": self.program.line_of(pc), "pc": pc,
+                           "joints_deg": [float(v) for v in self.motion.joints()],
+                           "gripper_deg": float(self.motion.gripper())})
+
+    # ---------------------------------------------------------------- running
+    def request_stop(self) -> None:
+        """Thread-safe: the run ends before the next instruction; a move or wait under way is interrupted."""
+        with self._stop_lock:
+            self._stop[0] = True
+        self.motion.stop()
+
+    def run(self) -> RunResult:
+        self.memory[:] = self._initial
+        self.stack.clear()
+        self.flag = 0
+        code, stop = self.code, self._stop
+        budget = self.step_budget if self.step_budget is not None else math.inf
+        steps, pc, cur = 0, 0, 0
+        try:
+            while pc >= 0:
+                if stop[0]:
+                    pc = _STOP
+                    break
+                if steps >= budget:
+                    raise _RuntimeProblem(f"step budget of {self.step_budget} instructions used up "
+                                          "(an endless loop?)")
+                cur = pc
+                pc = code[cur]()
+                steps += 1
+        except Stopped:
+            pc, steps = _STOP, steps + 1
+        except _RuntimeProblem as exc:
+            raise self._error(cur, str(exc)) from None
+        except MotionRefused as exc:
+            raise MotionRefused(self._where(cur) + str(exc)) from None
+        except RobotFault as exc:
+            raise RobotFault(self._where(cur) + str(exc)) from None
+        except ValueError as exc:  # an I/O port refusing a value or a wait that cannot end
+            raise self._error(cur, str(exc)) from None
+        halted = pc == _HALT and not stop[0]
+        return RunResult(steps, halted, pc == _STOP or stop[0], self.variables())
+
+    def variables(self) -> dict[str, float]:
+        return {self.program.var_name(i): self.memory[i] for i in range(self.program.var_count)}
+
+    def _where(self, pc: int) -> str:
+        line, source = self.program.line_of(pc), self.program.source
+        op = Op(self.program.code[pc][0]).name if 0 <= pc < len(self.program.code) else "?"
+        if line is None:
+            return f"instruction {pc} ({op}): "
+        return f"{source or 'line'}:{line}: {op}: " if source else f"line {line}: {op}: "
+
+    def _error(self, pc: int, message: str) -> UserError:
+        line, source = self.program.line_of(pc), self.program.source
+        op = Op(self.program.code[pc][0]).name if 0 <= pc < len(self.program.code) else "?"
+        if line is not None and source:
+            return UserError(f"{op}: {message}", file=source, line=line, exit_code=EXIT_INVALID)
+        return UserError(self._where(pc) + message, exit_code=EXIT_INVALID)
+
+
+# -------------------------------------------------------------------- one builder per opcode
+# Each takes (interpreter, pc, variant, x, y_cell, z_cell) and returns the instruction's closure.
+
+def _halt(it, pc, variant, x, y, z):
+    return lambda: _HALT
+
+
+def _movj(it, pc, variant, x, y, z):
+    motion, nxt = it.motion, pc + 1
+
+    def run():
+        motion.move_joints(it._joints_for(x), it.speed)
+        it._event("MOVJ", pc)
+        return nxt
+    return run
+
+
+def _movl(it, pc, variant, x, y, z):
+    motion, nxt, target = it.motion, pc + 1, it._targets[x][1]
+
+    def run():
+        motion.move_linear(target, it.speed)
+        it._event("MOVL", pc)
+        return nxt
+    return run
+
+
+def _movc(it, pc, variant, x, y_cell, z):
+    # MOVC's y field is a target index, not a value cell: read it from the record
+    via, end, nxt = it._targets[x][1], it._targets[it.program.code[pc][3]][1], pc + 1
+    motion = it.motion
+
+    def run():
+        motion.move_circular(via, end, it.speed)
+        it._event("MOVC", pc)
+        return nxt
+    return run
+
+
+def _speed(it, pc, variant, x, y, z):
+    values, nxt = it._targets[x][0], pc + 1
+    fields = ("joint_deg_s", "joint_accel_deg_s2", "linear_mm_s", "linear_accel_mm_s2")
+    changes = {f: v for f, v in zip(fields, values) if not math.isnan(v)}
+
+    def run():
+        it.speed = replace(it.speed, **changes)
+        return nxt
+    return run
+
+
+def _grip(it, pc, variant, x, y, z):
+    motion, nxt, mem, g = it.motion, pc + 1, it.memory, it.model.gripper
+    fixed = {GripMode.OPEN: g.open_deg, GripMode.CLOSE: g.closed_deg}.get(variant)
+
+    def run():
+        angle = fixed if fixed is not None else mem[y]
+        if not (g.min_deg <= angle <= g.max_deg):
+            raise _RuntimeProblem(f"gripper angle {angle:g} outside {g.min_deg:g}..{g.max_deg:g} deg")
+        motion.grip(angle)
+        it._event("GRIP", pc)
+        return nxt
+    return run
+
+
+def _wait(it, pc, variant, x, y, z):
+    motion, nxt, mem = it.motion, pc + 1, it.memory
+
+    def run():
+        ms = mem[y]
+        if ms > 0:
+            motion.wait(ms)
+        elif it.operator_continue is not None:
+            it.operator_continue()
+        else:
+            log.info("WAIT %g at line %s: pausing for the operator; none attached, continuing",
+                     ms, it.program.line_of(pc))
+        return nxt
+    return run
+
+
+def _mov(it, pc, variant, x, y, z):
+    mem, nxt = it.memory, pc + 1
+
+    def run():
+        mem[x] = mem[y]
+        return nxt
+    return run
+
+
+def _arith(fn):
+    def build(it, pc, variant, x, y, z):
+        mem, nxt = it.memory, pc + 1
+        isfinite = math.isfinite
+
+        def run():
+            r = fn(mem[y], mem[z])
+            if not isfinite(r):
+                raise _RuntimeProblem(f"arithmetic overflow ({mem[y]:g}, {mem[z]:g})")
+            mem[x] = r
+            return nxt
+        return run
+    return build
+
+
+def _add_fast(it, pc, variant, x, y, z):
+    mem, nxt = it.memory, pc + 1
+
+    def run():
+        r = mem[y] + mem[z]
+        if r - r != 0.0:  # inf or nan, without a call
+            raise _RuntimeProblem(f"arithmetic overflow ({mem[y]:g} + {mem[z]:g})")
+        mem[x] = r
+        return nxt
+    return run
+
+
+def _sub_fast(it, pc, variant, x, y, z):
+    mem, nxt = it.memory, pc + 1
+
+    def run():
+        r = mem[y] - mem[z]
+        if r - r != 0.0:
+            raise _RuntimeProblem(f"arithmetic overflow ({mem[y]:g} - {mem[z]:g})")
+        mem[x] = r
+        return nxt
+    return run
+
+
+def _cmp(it, pc, variant, x, y, z):
+    mem, nxt = it.memory, pc + 1
+
+    def run():
+        a, b = mem[y], mem[z]
+        it.flag = (a > b) - (a < b)
+        return nxt
+    return run
+
+
+def _branch(it, pc, variant, x, y, z):
+    nxt, target = pc + 1, x
+    cond = Cond(variant)
+    if cond is Cond.AL:
+        return lambda: target
+    tests = {
+        Cond.EQ: lambda: target if it.flag == 0 else nxt,
+        Cond.NE: lambda: target if it.flag != 0 else nxt,
+        Cond.LT: lambda: target if it.flag < 0 else nxt,
+        Cond.LE: lambda: target if it.flag <= 0 else nxt,
+        Cond.GT: lambda: target if it.flag > 0 else nxt,
+        Cond.GE: lambda: target if it.flag >= 0 else nxt,
+    }
+    return tests[cond]
+
+
+def _call(it, pc, variant, x, y, z):
+    stack, nxt, target = it.stack, pc + 1, x
+
+    def run():
+        if len(stack) >= isa.CALL_DEPTH_LIMIT:
+            raise _RuntimeProblem(f"calls nested deeper than {isa.CALL_DEPTH_LIMIT} (a subprogram calling "
+                                  "itself without end?)")
+        stack.append(nxt)
+        return target
+    return run
+
+
+def _ret(it, pc, variant, x, y, z):
+    stack = it.stack
+
+    def run():
+        if not stack:
+            raise _RuntimeProblem("RET without a CALL")
+        return stack.pop()
+    return run
+
+
+def _integer(value: float, what: str) -> int:
+    if not float(value).is_integer():
+        raise _RuntimeProblem(f"{what} must be a whole number, not {value:g}")
+    return int(value)
+
+
+def _io(it, pc, variant, x, y, z):
+    mem, nxt, motion = it.memory, pc + 1, it.motion
+    g = it.model.gripper
+    if variant == IOMode.SET:
+        def run():
+            value = _integer(mem[y], f"the value for signal {x}")
+            if it.io is not None:
+                it.io.set_signal(x, value)
+            elif x == SIGNAL_GRIPPER:
+                motion.grip(g.closed_deg if value else g.open_deg)
+            else:
+                log.info("IO SET %d, %d at line %s: no I/O port attached", x, value, it.program.line_of(pc))
+            if x == SIGNAL_GRIPPER:
+                it._event("IO", pc)
+            return nxt
+        return run
+
+    def wait():
+        value = _integer(mem[y], f"the value awaited on input {x}")
+        timeout = mem[z] if z is not None else -1.0
+        if it.io is not None:
+            arrived = it.io.wait_signal(x, value, timeout)
+        elif value == 0:  # without a port, inputs read 0
+            arrived = True
+        elif timeout >= 0:
+            motion.wait(timeout)
+            arrived = False
+        else:
+            raise _RuntimeProblem(f"waits forever for input {x} = {value}, and no I/O port can change it")
+        if it._stop[0]:
+            raise Stopped("stop requested")
+        it.flag = 0 if arrived else 1
+        return nxt
+    return wait
+
+
+def _track(it, pc, variant, x, y, z):
+    mem, nxt = it.memory, pc + 1
+    colour = isa.COLORS[variant >> 1]
+    follow = bool(variant & isa.TRACK_FOLLOW_BIT)
+
+    def run():
+        if it.vision is None:
+            raise _RuntimeProblem("TRACK needs the camera, and no vision port is attached")
+        result = it.vision.follow(colour, mem[y], True) if follow else it.vision.find(colour)
+        mem[x:x + 5] = [1.0 if result.found else 0.0, float(result.x), float(result.y), float(result.area),
+                        1.0 if result.centred else 0.0]
+        it.flag = 0 if result.found else 1
+        if follow:
+            it._event("TRACK", pc)
+        return nxt
+    return run
+
+
+_BUILDERS = {
+    Op.HALT: _halt, Op.MOVJ: _movj, Op.MOVL: _movl, Op.MOVC: _movc, Op.SPEED: _speed, Op.GRIP: _grip,
+    Op.WAIT: _wait, Op.MOV: _mov, Op.ADD: _add_fast, Op.SUB: _sub_fast, Op.MUL: _arith(lambda a, b: a * b),
+    Op.CMP: _cmp, Op.B: _branch, Op.CALL: _call, Op.RET: _ret, Op.IO: _io, Op.TRACK: _track,
+}
+assert set(_BUILDERS) == set(Op), "every opcode of the ISA needs a builder"
