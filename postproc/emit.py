@@ -1,0 +1,173 @@
+"""Program + Validation -> readable RASM (docs/rasm.md).
+
+Every target is written as the arm's joints, `J(...)`, exactly as validated, so the robot visits
+the joints the program was checked with. Each instruction's comment carries its line in the source
+file and the target's name. Subprograms become `.sub NAME` ... `.endsub` blocks after the main code.
+Calls that RASM cannot express (frames, tools, blending, messages) become comments.
+"""
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from runtime.rasm.isa import RESERVED
+
+from .program import (ERROR, WARNING, Call, Comment, Grip, Message, Move, Pause, Program, RawCode, SetFrame,
+                      SetOutput, SetSpeed, SetTool, SetZone, Unsupported, WaitInput)
+from .validate import Validation
+
+CODE_WIDTH = 48
+SPEED_SLOTS = ("joint", "joint_accel", "linear", "linear_accel")
+INPUT_NAMES = {8 + i: f"IN{i}" for i in range(8)}
+
+
+def number(v: float) -> str:
+    """Fixed precision, no exponent, no '-0'."""
+    text = f"{float(v):.4f}".rstrip("0").rstrip(".")
+    return "0" if text in ("-0", "") else text
+
+
+def joints(q) -> str:
+    return "J(" + ", ".join(number(v) for v in q) + ")"
+
+
+def label_names(program: Program) -> dict[str, str]:
+    """RoboDK program names -> unique RASM labels (letters, digits, _; not a reserved word)."""
+    out: dict[str, str] = {}
+    used: set[str] = set()
+    for sub in program.subprograms:
+        base = re.sub(r"[^A-Za-z0-9_]", "_", sub.name) or "prog"
+        if not (base[0].isalpha()):
+            base = "p_" + base
+        if base.upper() in RESERVED:
+            base += "_"
+        name, k = base, 2
+        while name in used:
+            name, k = f"{base}_{k}", k + 1
+        used.add(name)
+        out.setdefault(sub.name, name)
+    return out
+
+
+def emit(program: Program, validation: Validation, source_name: str, allow_invalid: bool = False) -> str:
+    labels = label_names(program)
+    errors = validation.count(ERROR) + sum(1 for d in _file_diagnostics(program) if d.severity == ERROR)
+    main = program.main_program
+    out: list[str] = []
+    what = {"robodk": "RoboDK program", "csv": "CSV target list", "json": "JSON target list"}[program.kind]
+    out.append(f"; {main.name if main else 'empty'}: RASM written by postproc from {source_name} ({what}"
+               + (f", robot {program.robot_name}" if program.robot_name else "") + ")")
+    out.append(f"; comments give the line in {source_name}; targets are the arm's joints in degrees")
+    if errors:
+        out.append(f"; INVALID: {errors} error{'s' if errors != 1 else ''} (written with --allow-invalid); "
+                   "see the ERROR lines below and do not run it before fixing them")
+    for d in _file_diagnostics(program):
+        if d.severity in (ERROR, WARNING):
+            out.append(f"; {d.severity.upper() if d.severity == ERROR else 'warning'}: line {d.line}: {d.message}")
+    if main is not None:
+        out.append("")
+        _body(out, main, validation, labels)
+    for sub in program.subprograms:
+        if sub is main:
+            continue
+        out.append("")
+        out.append(f".sub {labels[sub.name]}" + _pad(f".sub {labels[sub.name]}") + f"; {sub.name} (line {sub.line})")
+        _body(out, sub, validation, labels)
+        out.append(".endsub")
+    return "\n".join(out) + "\n"
+
+
+def _file_diagnostics(program: Program):
+    yield from program.diagnostics
+    for stmt in program.statements:
+        yield from stmt.diagnostics
+
+
+def _pad(code: str) -> str:
+    return " " * max(1, CODE_WIDTH - len(code))
+
+
+def _body(out: list[str], sub, v: Validation, labels: dict[str, str]) -> None:
+    for ins in sub.instructions:
+        for d in v.of(ins):
+            if d.severity == ERROR:
+                along = f" (at {d.at_mm:.1f} mm)" if d.at_mm is not None else ""
+                out.append(f"    ; ERROR: {d.message}{along}")
+        code, note = _instruction(ins, v, labels)
+        comment = f"; {ins.line} {ins.call}" + (f" {note}" if note else "")
+        if code is None:
+            out.append(f"    {comment}")
+        else:
+            line = f"    {code}"
+            out.append(line + _pad(line) + comment)
+
+
+def _instruction(ins, v: Validation, labels) -> tuple[str | None, str]:
+    """(RASM code or None, what the comment adds)."""
+    if isinstance(ins, Move):
+        end = v.joints.get(id(ins.target))
+        name = _one_line(ins.target.name or "")
+        if end is None or (ins.via is not None and v.joints.get(id(ins.via)) is None):
+            return None, f"{name} (not converted: the target could not be solved)".strip()
+        if ins.kind == "J":
+            return f"MOVJ {joints(end)}", name
+        if ins.kind == "L":
+            return f"MOVL {joints(end)}", name
+        via_name = ins.via.name or "via"
+        return f"MOVC {joints(v.joints[id(ins.via)])}, {joints(end)}", f"{via_name} -> {name or 'end'}"
+    if isinstance(ins, SetSpeed):
+        slots = ["*"] * 4
+        slots[SPEED_SLOTS.index(ins.quantity)] = number(ins.value)
+        return "SPEED " + ", ".join(slots), ""
+    if isinstance(ins, Pause):
+        if ins.ms > 0:
+            return f"WAIT {number(ins.ms)}", ""
+        if ins.ms < 0:
+            return "WAIT 0", "(until the operator continues)"
+        return None, "(0 ms: nothing to do)"
+    if isinstance(ins, SetOutput):
+        sig = v.signals.get(id(ins))
+        if sig is None:
+            return None, f"{ins.signal!r} = {ins.value!r} (not converted)"
+        number_, value = sig
+        if number_ == 0:
+            return ("GRIP CLOSE" if value else "GRIP OPEN"), f"{ins.signal!r} = {ins.value!r}"
+        shown = f"0x{value:06X}" if number_ == 1 and value > 1 else str(value)
+        return f"IO SET {('GRIPPER', 'LED', 'BUZZER')[number_]}, {shown}", ""
+    if isinstance(ins, Grip):
+        if ins.angle_deg is not None:
+            return f"GRIP {number(ins.angle_deg)}", ""
+        return ("GRIP CLOSE" if ins.closed else "GRIP OPEN"), ""
+    if isinstance(ins, WaitInput):
+        sig = v.signals.get(id(ins))
+        if sig is None:
+            return None, f"{ins.signal!r} = {ins.value!r} (not converted)"
+        timeout = f", {number(ins.timeout_ms)}" if ins.timeout_ms >= 0 else ""
+        return f"IO WAIT {INPUT_NAMES[sig[0]]}, {sig[1]}{timeout}", f"{ins.signal!r}"
+    if isinstance(ins, Call):
+        if ins.name not in labels:
+            return None, f"{ins.name} (not in this file)"
+        return f"CALL {labels[ins.name]}", ""
+    if isinstance(ins, (Comment, Message)):
+        return None, _one_line(ins.text)
+    if isinstance(ins, RawCode):
+        return None, "code: " + _one_line(ins.code)
+    if isinstance(ins, SetFrame):
+        return None, f"frame {ins.name or ins.frame_id} at {_xyz(ins.pose)}"
+    if isinstance(ins, SetTool):
+        return None, f"tool {ins.name or ins.tool_id} at {_xyz(ins.pose)}"
+    if isinstance(ins, SetZone):
+        return None, f"{number(ins.mm)} mm" + (" (exact stop)" if ins.mm < 0 else " (not supported: exact stop)")
+    if isinstance(ins, Unsupported):
+        return None, "(not converted)"
+    return None, ""
+
+
+def _xyz(pose: np.ndarray) -> str:
+    return "(" + ", ".join(number(c) for c in pose[:3, 3]) + ") mm"
+
+
+def _one_line(text: str) -> str:
+    flat = " ".join(str(text).split())
+    return flat if len(flat) <= 100 else flat[:97] + "..."
