@@ -1,0 +1,105 @@
+"""`armctl pendant [--sim | --bus N] [--host H] [--port P] [--token T] [--data-dir D]`: the web teach pendant."""
+from __future__ import annotations
+
+import ipaddress
+import os
+import secrets
+import signal
+import sys
+from pathlib import Path
+
+from ..cliutil import ArgumentParser
+from ..errors import UserError
+
+EXIT_FAULT = 3
+DEFAULT_DATA_DIR = Path("~/.local/share/rasm-arm")
+
+
+def register(sub) -> None:
+    p: ArgumentParser = sub.add_parser(
+        "pendant", help="serve the web teach pendant", description=(
+            "Serve the teach pendant to a browser: sliders and hold-to-run jogging at reduced speed, live "
+            "joint and tool readout, camera and tracking, teach targets, loading and running programs, Stop. "
+            "It listens on 127.0.0.1 unless --host says otherwise; on any other address a token is required "
+            "(printed at start unless --token sets it). SIGUSR1 stops the arm; Ctrl-C stops it and exits."))
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--sim", action="store_true", help="drive the simulated board (and simulated camera)")
+    where.add_argument("--bus", type=int, default=None, metavar="N", help="I2C bus number (default 1: /dev/i2c-1)")
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=8080, help="TCP port (default 8080)")
+    p.add_argument("--token", default=None, help="access token (default: a random one off the loopback address)")
+    p.add_argument("--data-dir", default=None, metavar="D",
+                   help=f"where teach targets and saved programs live (default {DEFAULT_DATA_DIR})")
+    p.set_defaults(func=run)
+
+
+def _is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def _loopback_hosts(host: str, port: int) -> set[str]:
+    names = {host, "localhost", "127.0.0.1"} if host in ("127.0.0.1", "localhost") else {host}
+    return {f"{n}:{port}" for n in names} | ({"[::1]:%d" % port} if host == "::1" else set())
+
+
+def run(args) -> int:
+    from robot_description import load
+
+    from ..robot import MotionRefused, RobotFault
+
+    if not 0 < args.port < 65536:
+        raise UserError(f"--port {args.port} is not a TCP port (1..65535)")
+    token = args.token
+    if token is not None and len(token) < 8:
+        raise UserError("--token must be at least 8 characters")
+    exposed = not _is_loopback(args.host)
+    if exposed and token is None:
+        token = secrets.token_urlsafe(16)
+    data_dir = Path(args.data_dir or os.environ.get("RASM_ARM_DATA") or DEFAULT_DATA_DIR).expanduser()
+    try:
+        data_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"cannot create the data directory {data_dir}: {exc.strerror}") from None
+
+    import uvicorn
+
+    from ..pendant.arm import build_arm
+    from ..pendant.camera import open_camera
+    from ..pendant.session import Session
+    from ..pendant.targets import TeachStore
+    from ..pendant.web import create_app
+
+    model = load()
+    store = TeachStore(data_dir / "targets.json", model)
+    try:
+        arm = build_arm(sim=args.sim, bus=1 if args.bus is None else args.bus, model=model)
+    except (RobotFault, MotionRefused, OSError) as exc:
+        raise UserError(str(exc), exit_code=EXIT_FAULT) from None
+    camera, vision = open_camera(arm, sim=args.sim)
+    session = Session(arm, store, data_dir / "programs", vision=vision, camera=camera)
+    app = create_app(session, token=token, loopback_hosts=None if exposed else _loopback_hosts(args.host, args.port))
+    signal.signal(signal.SIGUSR1, lambda *_: session.stop("SIGUSR1 received"))
+
+    shown = f"[{args.host}]" if ":" in args.host else args.host
+    url = f"http://{shown}:{args.port}/" + (f"?token={token}" if token else "")
+    print(f"pendant: {arm.label}, open {url}", flush=True)
+    if exposed:
+        print(f"pendant: listening on {args.host}: every request needs the token {token}", flush=True)
+    server = uvicorn.Server(uvicorn.Config(app, host=args.host, port=args.port, log_level="warning",
+                                           ws_ping_interval=None, lifespan="off"))
+    try:
+        server.run()
+    finally:
+        session.close()
+        if camera is not None:
+            camera.close()
+        arm.close()
+    if not server.started:
+        print(f"armctl: pendant: could not listen on {args.host}:{args.port}", file=sys.stderr)
+        return 1
+    return 0

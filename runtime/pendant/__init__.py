@@ -1,0 +1,1 @@
+"""The web teach pendant: session state (manual and automatic motion, watchdog), teach targets, web layer."""

@@ -1,0 +1,167 @@
+"""Teach targets: recorded poses, kept in a JSON file that survives restarts, and turned into RASM.
+
+The file is rewritten atomically after every change, so a crash or power loss keeps the old list or the
+new one, never half of it.
+"""
+from __future__ import annotations
+
+import json
+import math
+import re
+import threading
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Sequence
+
+from robot_description import RobotModel
+
+from ..cliutil import write_atomic
+from ..errors import UserError
+
+NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,31}$")
+FILE_VERSION = 1
+
+
+def _reserved() -> frozenset[str]:
+    try:
+        from ..rasm.isa import RESERVED
+        return frozenset(w.upper() for w in RESERVED)
+    except ImportError:  # the language table is not installed: at least keep the opcode words out
+        return frozenset()
+
+
+@dataclass(frozen=True)
+class Target:
+    name: str
+    joints: tuple[float, ...]
+    gripper: float
+
+
+class TargetError(ValueError):
+    """A teach-list request that cannot be done (bad name, unknown target). Nothing was changed."""
+
+
+def check_name(name: str) -> str:
+    if not isinstance(name, str) or not NAME.match(name):
+        raise TargetError(f"target name {name!r}: use a letter or _, then up to 31 letters, digits or _")
+    if name.upper() in _reserved() or name.startswith("_loop"):
+        raise TargetError(f"target name {name!r} is a RASM word; choose another")
+    return name
+
+
+class TeachStore:
+    """The ordered list of teach targets, persisted to `path`."""
+
+    def __init__(self, path: str | Path, model: RobotModel):
+        self.path = Path(path)
+        self.model = model
+        self._lock = threading.Lock()
+        self._targets: list[Target] = self._read()
+
+    # reading and writing the file
+    def _read(self) -> list[Target]:
+        if not self.path.exists():
+            return []
+        try:
+            doc = json.loads(self.path.read_text())
+        except (OSError, UnicodeDecodeError) as exc:
+            raise UserError(f"cannot read the teach targets: {exc}", file=str(self.path)) from None
+        except json.JSONDecodeError as exc:
+            raise UserError(f"not valid JSON: {exc.msg}", file=str(self.path), line=exc.lineno,
+                            col=exc.colno) from None
+        if not isinstance(doc, dict) or not isinstance(doc.get("targets"), list):
+            raise UserError('expected {"version": 1, "targets": [...]}', file=str(self.path))
+        targets = []
+        for i, item in enumerate(doc["targets"]):
+            try:
+                targets.append(self._validated(item["name"], item["joints"], item["gripper"], targets))
+            except (KeyError, TypeError, TargetError) as exc:
+                raise UserError(f"target {i + 1}: {exc}", file=str(self.path)) from None
+        return targets
+
+    def _write(self) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        doc = {"version": FILE_VERSION, "robot": self.model.fingerprint_hex,
+               "targets": [asdict(t) for t in self._targets]}
+        write_atomic(self.path, json.dumps(doc, indent=2) + "\n")
+
+    def _validated(self, name, joints, gripper, existing: Sequence[Target]) -> Target:
+        check_name(name)
+        if any(t.name == name for t in existing):
+            raise TargetError(f"a target named {name!r} already exists")
+        try:
+            q = tuple(float(v) for v in joints)
+            g = float(gripper)
+        except (TypeError, ValueError):
+            raise TargetError("joints must be five numbers and gripper a number") from None
+        if len(q) != self.model.dof or not all(map(math.isfinite, (*q, g))):
+            raise TargetError(f"joints must be {self.model.dof} finite numbers")
+        problems = self.model.limit_violations(q)
+        if problems:
+            raise TargetError("outside the joint limits: " + "; ".join(problems))
+        return Target(name, q, g)
+
+    # the list
+    def list(self) -> list[Target]:
+        with self._lock:
+            return list(self._targets)
+
+    def record(self, joints: Sequence[float], gripper: float, name: str | None = None) -> Target:
+        with self._lock:
+            if name is None:
+                n = len(self._targets) + 1
+                while any(t.name == f"p{n}" for t in self._targets):
+                    n += 1
+                name = f"p{n}"
+            target = self._validated(name, [round(float(v), 3) for v in joints], round(float(gripper), 3),
+                                     self._targets)
+            self._targets.append(target)
+            self._write()
+            return target
+
+    def rename(self, name: str, new_name: str) -> Target:
+        with self._lock:
+            i = self._index(name)
+            old = self._targets[i]
+            others = self._targets[:i] + self._targets[i + 1:]
+            self._targets[i] = self._validated(new_name, old.joints, old.gripper, others)
+            self._write()
+            return self._targets[i]
+
+    def delete(self, name: str) -> None:
+        with self._lock:
+            del self._targets[self._index(name)]
+            self._write()
+
+    def reorder(self, names: Sequence[str]) -> None:
+        with self._lock:
+            if sorted(names) != sorted(t.name for t in self._targets):
+                raise TargetError("the new order must name every target exactly once")
+            by_name = {t.name: t for t in self._targets}
+            self._targets = [by_name[n] for n in names]
+            self._write()
+
+    def _index(self, name: str) -> int:
+        for i, t in enumerate(self._targets):
+            if t.name == name:
+                return i
+        raise TargetError(f"no target named {name!r}")
+
+
+def to_rasm(targets: Sequence[Target], program: str, model: RobotModel) -> str:
+    """A RASM program that visits the targets in order with joint moves, setting the gripper as taught."""
+    if not targets:
+        raise TargetError("record at least one target before saving a program")
+    lines = [f"; {program}.rasm: {len(targets)} targets taught on the pendant",
+             f"; robot {model.name} {model.fingerprint_hex}", ""]
+    for t in targets:
+        lines.append(f".target {t.name} J({', '.join(f'{v:.3f}' for v in t.joints)})")
+    lines.append("")
+    gripper = None
+    for t in targets:
+        lines.append(f"    MOVJ {t.name}")
+        if gripper is None or abs(t.gripper - gripper) > 0.05:
+            lines.append(f"    GRIP {t.gripper:.3f}")
+            gripper = t.gripper
+    lines.append("    HALT")
+    return "\n".join(lines) + "\n"

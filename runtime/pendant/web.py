@@ -1,0 +1,257 @@
+"""The pendant's web layer (the one module that uses Starlette): the page, a JSON API and a WebSocket.
+
+Access: when a token is set (always, off the loopback address), every request and socket must carry it
+(`Authorization: Bearer T`, the `pendant_token` cookie that opening `/?token=T` sets, or `?token=T`), or is
+refused before anything runs. WebSockets and POSTs whose Origin is not this server's are refused, and on
+the loopback address the Host header must name it, so no other web page (or a DNS rebinding) can drive
+the arm from the user's browser.
+
+The WebSocket carries what must be quick: the state pushed every `push_s`, heartbeats, hold-to-run jog
+repeats and releases, slider moves and Stop. Closing it while it owns a motion holds the arm at once.
+"""
+from __future__ import annotations
+
+import asyncio
+import hmac
+import itertools
+import json
+from pathlib import Path
+from typing import Any
+
+from starlette.applications import Starlette
+from starlette.requests import Request
+from starlette.responses import FileResponse, JSONResponse, Response
+from starlette.routing import Mount, Route, WebSocketRoute
+from starlette.staticfiles import StaticFiles
+from starlette.websockets import WebSocket, WebSocketDisconnect
+
+from ..errors import UserError
+from ..robot import MotionRefused
+from .session import Busy, Session
+from .targets import TargetError
+
+STATIC = Path(__file__).resolve().parent / "static"
+COOKIE = "pendant_token"
+MAX_PROGRAM_BYTES = 4 * 1024 * 1024
+_clients = itertools.count(1)
+
+
+def _same_origin(origin: str, host: str, scheme: str) -> bool:
+    return origin.rstrip("/") == f"{scheme}://{host}"
+
+
+class Guard:
+    """ASGI middleware: token, Host and Origin checks before any route runs."""
+
+    def __init__(self, app, token: str | None, loopback_hosts: set[str] | None):
+        self.app = app
+        self.token = token
+        self.loopback_hosts = loopback_hosts  # None: any Host header (a token protects the server)
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] not in ("http", "websocket"):
+            return await self.app(scope, receive, send)
+        headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope["headers"]}
+        problem = self._problem(scope, headers)
+        if problem is None:
+            return await self.app(scope, receive, send)
+        if scope["type"] == "websocket":
+            await send({"type": "websocket.close", "code": 1008, "reason": problem})
+            return
+        response = JSONResponse({"error": problem}, status_code=403 if "origin" in problem.lower() else 401)
+        await response(scope, receive, send)
+
+    def _problem(self, scope, headers: dict[str, str]) -> str | None:
+        host = headers.get("host", "")
+        if self.loopback_hosts is not None and host not in self.loopback_hosts:
+            return f"Host {host!r} is not this pendant"
+        origin = headers.get("origin")
+        unsafe = scope["type"] == "websocket" or scope.get("method", "GET") not in ("GET", "HEAD")
+        if origin is not None and unsafe:
+            scheme = "https" if scope.get("scheme") in ("https", "wss") else "http"
+            if not _same_origin(origin, host, scheme):
+                return f"Origin {origin!r} is not this pendant"
+        if self.token is not None and not self._token_ok(scope, headers):
+            return "a valid token is required (open the address printed at start, with ?token=...)"
+        return None
+
+    def _token_ok(self, scope, headers: dict[str, str]) -> bool:
+        offered = []
+        auth = headers.get("authorization", "")
+        if auth.lower().startswith("bearer "):
+            offered.append(auth[7:].strip())
+        for part in headers.get("cookie", "").split(";"):
+            name, _, value = part.strip().partition("=")
+            if name == COOKIE:
+                offered.append(value)
+        from urllib.parse import parse_qs
+        offered += parse_qs(scope.get("query_string", b"").decode("latin-1")).get("token", [])
+        return any(hmac.compare_digest(o.encode(), self.token.encode()) for o in offered)
+
+
+def create_app(session: Session, token: str | None = None, loopback_hosts: set[str] | None = None,
+               push_s: float = 0.05) -> Any:
+    """The ASGI application for one session."""
+
+    async def index(request: Request) -> Response:
+        response = FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-store"})
+        if token is not None and request.query_params.get("token") == token:
+            response.set_cookie(COOKIE, token, httponly=True, samesite="strict")
+        return response
+
+    async def state(request: Request) -> Response:
+        return JSONResponse(session.snapshot())
+
+    async def limits(request: Request) -> Response:
+        return JSONResponse(session.limits())
+
+    async def targets(request: Request) -> Response:
+        if request.method == "POST":
+            body = await _json(request)
+            session.record(body.get("name"))
+        return JSONResponse({"targets": _targets(session)})
+
+    async def target(request: Request) -> Response:
+        name = request.path_params["name"]
+        if request.method == "DELETE":
+            session.store.delete(name)
+        else:
+            body = await _json(request)
+            session.store.rename(name, body.get("name"))
+        return JSONResponse({"targets": _targets(session)})
+
+    async def reorder(request: Request) -> Response:
+        session.store.reorder((await _json(request)).get("order", []))
+        return JSONResponse({"targets": _targets(session)})
+
+    async def play(request: Request) -> Response:
+        session.play_targets(_client(await _json(request)))
+        return JSONResponse(session.snapshot())
+
+    async def save(request: Request) -> Response:
+        body = await _json(request)
+        info = await asyncio.to_thread(session.save_program, str(body.get("name", "")))
+        return JSONResponse(info)
+
+    async def program(request: Request) -> Response:
+        data = await request.body()
+        if len(data) > MAX_PROGRAM_BYTES:
+            raise UserError(f"program is {len(data)} bytes; the limit is {MAX_PROGRAM_BYTES}")
+        name = Path(request.query_params.get("name", "program.rbin")).name
+        return JSONResponse(session.load_program(data, name))
+
+    async def run(request: Request) -> Response:
+        body = await _json(request)
+        session.run_program(_client(body), loop=bool(body.get("loop", False)))
+        return JSONResponse(session.snapshot())
+
+    async def track(request: Request) -> Response:
+        body = await _json(request)
+        session.track(_client(body), str(body.get("colour", "")))
+        return JSONResponse(session.snapshot())
+
+    async def command(request: Request) -> Response:
+        """The WebSocket's messages over HTTP, for scripts: stop, reset, move, jog, release, heartbeat."""
+        body = await _json(request)
+        body["type"] = request.path_params["name"]
+        _dispatch(session, _client(body), body)
+        return JSONResponse(session.snapshot())
+
+    async def camera(request: Request) -> Response:
+        cam = session.camera
+        if cam is None:
+            return JSONResponse({"error": "no camera"}, status_code=404)
+        jpeg = await asyncio.to_thread(cam.jpeg)
+        return Response(jpeg, media_type="image/jpeg", headers={"Cache-Control": "no-store"})
+
+    async def socket(ws: WebSocket) -> None:
+        client = f"ws{next(_clients)}"
+        await ws.accept()
+        await ws.send_json({"type": "hello", "client": client, "limits": session.limits()})
+
+        async def push():
+            while True:
+                await ws.send_json({"type": "state", **session.snapshot()})
+                await asyncio.sleep(push_s)
+
+        pusher = asyncio.create_task(push())
+        try:
+            while True:
+                message = json.loads(await ws.receive_text())
+                try:
+                    _dispatch(session, client, message)
+                except (ValueError, TypeError, Busy, MotionRefused, TargetError, UserError) as exc:
+                    await ws.send_json({"type": "error", "error": str(exc)})
+        except (WebSocketDisconnect, RuntimeError, json.JSONDecodeError):
+            pass
+        finally:
+            session.disconnected(client)
+            pusher.cancel()
+
+    async def refused(request: Request, exc: Exception) -> Response:
+        status = 409 if isinstance(exc, Busy) else 400
+        return JSONResponse({"error": str(exc)}, status_code=status)
+
+    routes = [
+        Route("/", index),
+        Route("/api/state", state),
+        Route("/api/limits", limits),
+        Route("/api/targets", targets, methods=["GET", "POST"]),
+        Route("/api/targets/order", reorder, methods=["POST"]),
+        Route("/api/targets/play", play, methods=["POST"]),
+        Route("/api/targets/save", save, methods=["POST"]),
+        Route("/api/targets/{name}", target, methods=["PATCH", "DELETE"]),
+        Route("/api/program", program, methods=["POST"]),
+        Route("/api/program/run", run, methods=["POST"]),
+        Route("/api/track", track, methods=["POST"]),
+        Route("/api/camera.jpg", camera),
+        Route("/api/{name}", command, methods=["POST"]),
+        WebSocketRoute("/ws", socket),
+        Mount("/static", StaticFiles(directory=STATIC), name="static"),
+    ]
+    handlers = {exc: refused for exc in (ValueError, TypeError, Busy, MotionRefused, TargetError, UserError)}
+    app = Starlette(routes=routes, exception_handlers=handlers)
+    return Guard(app, token, loopback_hosts)
+
+
+def _dispatch(session: Session, client: str, message: dict) -> None:
+    kind = message.get("type")
+    if kind == "stop":
+        session.stop(str(message.get("reason") or "Stop pressed"))
+    elif kind == "heartbeat":
+        session.heartbeat(client)
+    elif kind == "jog":
+        session.jog(client, int(message["axis"]), int(message["dir"]), float(message.get("speed", 0.3)))
+    elif kind == "release":
+        session.release(client)
+    elif kind == "move" and "axis" in message:
+        session.move_axis(client, int(message["axis"]), float(message["value"]))
+    elif kind == "move":
+        joints = message.get("joints")
+        gripper = message.get("gripper")
+        session.move_to(client, None if joints is None else [float(v) for v in joints],
+                        None if gripper is None else float(gripper))
+    elif kind == "reset":
+        session.reset_fault()
+    else:
+        raise ValueError(f"unknown command {kind!r}")
+
+
+def _client(body: dict) -> str:
+    return str(body.get("client") or "http")
+
+
+def _targets(session: Session) -> list[dict]:
+    return [{"name": t.name, "joints": list(t.joints), "gripper": t.gripper} for t in session.store.list()]
+
+
+async def _json(request: Request) -> dict:
+    if request.headers.get("content-type", "").split(";")[0].strip() != "application/json":
+        raise ValueError("send the request body as application/json")
+    try:
+        body = await request.json()
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        raise ValueError("the request body is not valid JSON") from None
+    if not isinstance(body, dict):
+        raise ValueError("the request body must be a JSON object")
+    return body
