@@ -153,8 +153,8 @@ COMPARISONS = {"==": Cond.EQ, "!=": Cond.NE, "<": Cond.LT, "<=": Cond.LE, ">": C
 INVERSE = {Cond.EQ: Cond.NE, Cond.NE: Cond.EQ, Cond.LT: Cond.GE, Cond.GE: Cond.LT,
            Cond.GT: Cond.LE, Cond.LE: Cond.GT}
 DIRECTIVES = (".target", ".var", ".sub", ".endsub", ".line", ".nodebug", ".source")
-RESERVED = frozenset({*(op.name for op in Op), *BRANCH_MNEMONICS, *SUGAR, "OPEN", "CLOSE", "SET", "FIND",
-                      "FOLLOW", *SIGNAL_NAMES})
+# Operand positions never hold a mnemonic, so only GRIP's keywords cannot name a variable or target.
+RESERVED = frozenset({"OPEN", "CLOSE"})
 
 INT16_MIN, INT16_MAX = -32768, 32767
 CALL_DEPTH_LIMIT = 64
