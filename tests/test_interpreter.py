@@ -241,6 +241,16 @@ def test_track_writes_its_variables(model, kin):
 SAMPLES = sorted((ROOT / "samples").glob("*.rasm"))
 
 
+class CentredVision:
+    """A camera that always sees the part, centred (the colour tracker comes with its own tests)."""
+
+    def find(self, colour):
+        return TrackResult(True, 320, 240, 900, True)
+
+    def follow(self, colour, duration_ms, until_centred):
+        return TrackResult(True, 320, 240, 900, True)
+
+
 @pytest.mark.parametrize("path", SAMPLES, ids=lambda p: p.stem)
 def test_samples_run_through_the_gate_on_the_simulated_board(path, model, kin):
     from runtime.arm import open_arm
@@ -248,11 +258,12 @@ def test_samples_run_through_the_gate_on_the_simulated_board(path, model, kin):
     arm = open_arm(sim=True, realtime=False, inputs={8: 1}, model=model)
     events = []
     try:
-        result = Interpreter(program, arm.gate, io=arm.io, on_event=events.append, step_budget=100_000).run()
+        result = Interpreter(program, arm.gate, io=arm.io, vision=CentredVision(), on_event=events.append,
+                             step_budget=100_000).run()
     finally:
         arm.close()
     assert result.halted and events
     lines = path.read_text().splitlines()
     for event in events:  # every event points at the source line of its instruction
-        assert event["op"] in lines[event["line"] - 1].upper()
+        assert event["op"] in lines[event["line"] - 1].upper()  # MOVJ, GRIP, IO SET GRIPPER, TRACK FOLLOW
         assert len(event["joints_deg"]) == 5 and not model.limit_violations(event["joints_deg"])
