@@ -18,12 +18,12 @@ FORMATS = ("robodk", "csv", "json")
 _ROBODK_HINT = re.compile(r"RobotPost\s*\(|^\s*(import|from)\s+\w", re.M)
 
 
-def detect(text: str) -> str:
-    """The format of a file by its content."""
+def detect(text: str, suffix: str = "") -> str:
+    """The format of a file by its content (the file name decides only when the content does not)."""
     head = text.lstrip("\ufeff \t\r\n")
-    if head[:1] in "[{":
+    if head[:1] in ("[", "{"):
         return "json"
-    if _ROBODK_HINT.search(text):
+    if _ROBODK_HINT.search(text) or suffix.lower() == ".py":
         return "robodk"
     return "csv"
 
@@ -36,7 +36,7 @@ def read(path: str | Path, fmt: str | None = None) -> Program:
                 head = fh.read(1 << 16)
         except OSError as exc:
             raise UserError(f"cannot read: {exc.strerror or exc}", file=str(path), exit_code=EXIT_USAGE) from None
-        fmt = detect(head.decode("latin-1"))
+        fmt = detect(head.decode("latin-1"), path.suffix)
     if fmt == "robodk":
         return robodk_reader.read_file(path)
     return targets_reader.read_file(path, fmt)

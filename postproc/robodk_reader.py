@@ -187,7 +187,7 @@ class _Reader:
         elif _dotted(func) in ("sys.path.append", "sys.path.insert", "print"):
             self._statement(stmt)  # the header's path set-up and "Total instructions"; nothing to run
         else:
-            self._not_run(stmt, f"call {_dotted(func) or 'expression'}(...)")
+            self._not_run(stmt, f"call {_dotted(func) or ast.unparse(func)[:60]}(...)")
 
     def _is_post_call(self, node: ast.AST) -> bool:
         return (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)

@@ -46,9 +46,13 @@ def _fail(file: str, line: int | None, message: str):
 
 # ------------------------------------------------------------------ CSV
 def read_csv(text: str, file: str = "<input>") -> Program:
-    rows = []
-    header = None
     lines = text.splitlines()
+    return _program(_csv_rows(lines, file), file, "csv", lines)
+
+
+def _csv_rows(lines: list[str], file: str):
+    """(line, {column: text}) per data row, checked as they come so the first problem is reported first."""
+    header = None
     for number, raw in enumerate(lines, start=1):
         if not raw.strip() or raw.lstrip().startswith("#"):
             continue
@@ -61,7 +65,7 @@ def read_csv(text: str, file: str = "<input>") -> Program:
             header = [c.lower() for c in cells]
             unknown = [c for c in header if c not in KNOWN]
             if unknown:
-                _fail(file, number, f"unknown column {unknown[0]!r} (columns: {', '.join(sorted(KNOWN))})")
+                _fail(file, number, f"unknown column {unknown[0][:40]!r} (columns: {', '.join(sorted(KNOWN))})")
             if len(set(header)) != len(header):
                 _fail(file, number, "a column appears twice in the header")
             if not (set(JOINT_KEYS) <= set(header) or set(POSE_KEYS) <= set(header)):
@@ -69,11 +73,9 @@ def read_csv(text: str, file: str = "<input>") -> Program:
             continue
         if len(cells) > len(header):
             _fail(file, number, f"{len(cells)} values for {len(header)} columns")
-        row = {k: v for k, v in zip(header, cells) if v != ""}
-        rows.append((number, row))
+        yield number, {k: v for k, v in zip(header, cells) if v != ""}
     if header is None:
         _fail(file, 1, "empty target list: no header line")
-    return _program(rows, file, "csv", lines)
 
 
 # ------------------------------------------------------------------ JSON
@@ -159,8 +161,6 @@ def _program(rows, file: str, kind: str, lines: list[str]) -> Program:
     sub = Subprogram(name, 1, finished=True)
     program = Program(file=file, kind=kind, subprograms=[sub], main=name, source_lines=lines)
     speeds = {"J": None, "L": None}
-    if not rows:
-        _fail(file, None, "the target list has no targets")
     for line, row in rows:
         has_joints = any(k in row for k in JOINT_KEYS)
         has_pose = any(k in row for k in POSE_KEYS)
@@ -195,6 +195,8 @@ def _program(rows, file: str, kind: str, lines: list[str]) -> Program:
         if "pause_ms" in row:
             ms = _number(file, line, "pause_ms", row["pause_ms"])
             sub.instructions.append(Pause(-1.0 if ms < 0 else ms, line, "pause"))
+    if not sub.instructions:
+        _fail(file, None, "the target list has no targets")
     return program
 
 

@@ -1,0 +1,122 @@
+"""From a postproc conversion (postproc.convert.Result) to what the preview draws.
+
+The trajectory comes from the RASM the conversion wrote, assembled in memory and run through the real
+interpreter and motion gate (runtime.motion.trajectory.simulate): the preview shows what the robot does.
+The markers come from the source program: every move's target, labelled with its name (or its source
+line), red when validation found an error on that move; a failed move's path is drawn as a red line
+from where the move starts to its target.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from robot_description import RobotModel
+from runtime.errors import UserError
+from runtime.kinematics import Kinematics
+from runtime.motion.planner import circle_through
+from runtime.motion.trajectory import Trajectory, simulate
+
+from ..program import ERROR, Call, Move, Program, Target
+from .overlay import FailedPath, Marker
+
+
+@dataclass
+class PreviewInput:
+    trajectory: Trajectory
+    markers: list[Marker]
+    failed: list[Marker | FailedPath]
+
+
+def trajectory_of_rasm(rasm: str, model: RobotModel, filename: str = "<rasm>") -> Trajectory:
+    """Assemble RASM text in memory and simulate it. A source that does not assemble previews the arm at
+    home, with `outcome` saying why."""
+    from runtime.rasm.assembler import assemble
+    from runtime.rasm.binary import load_program
+
+    try:
+        program = load_program(assemble(rasm, model, filename=filename, source_name=filename).to_bytes(), model)
+    except UserError as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        return Trajectory(model.home_deg, model.home_gripper_deg, outcome=f"not run: {first}")
+    return simulate(program, model)
+
+
+def from_conversion(result, model: RobotModel, kin: Kinematics | None = None) -> PreviewInput:
+    """Trajectory, markers and failures of a postproc conversion result."""
+    kin = kin or Kinematics(model)
+    trajectory = trajectory_of_rasm(result.rasm, model, filename=result.program.file + ".rasm")
+    markers, failed = overlay(result.program, result.validation, kin)
+    return PreviewInput(trajectory, markers, failed)
+
+
+def overlay(program: Program, validation, kin: Kinematics) -> tuple[list[Marker], list[Marker | FailedPath]]:
+    """Markers for the targets (in execution order, calls followed) and the failed moves in red."""
+    markers: list[Marker] = []
+    failed: list[Marker | FailedPath] = []
+    seen: set[int] = set()
+    main = program.main_program
+    if main is None:
+        return markers, failed
+    home = kin.fk(kin.model.home_deg)[:3, 3]
+
+    def point(target: Target) -> np.ndarray | None:
+        q = validation.joints.get(id(target))
+        if q is not None:
+            return kin.fk(q)[:3, 3]
+        if target.joints is not None and len(target.joints) == 5:
+            return kin.fk(target.joints)[:3, 3]
+        flange = target.flange_in_base()
+        return None if flange is None else np.asarray(flange[:3, 3], dtype=np.float64)
+
+    def run(sub, current: np.ndarray, stack: list[str]) -> np.ndarray:
+        for ins in sub.instructions:
+            if isinstance(ins, Call):
+                callee = program.subprogram(ins.name)
+                if callee is not None and callee.name not in stack:
+                    current = run(callee, current, stack + [callee.name])
+                continue
+            if not isinstance(ins, Move):
+                continue
+            end = point(ins.target)
+            if end is None:
+                continue
+            label = ins.target.name or f"line {ins.line}"
+            errors = [d.message for d in validation.of(ins) if d.severity == ERROR]
+            if errors:
+                failed.append(Marker(label, tuple(end), True, errors[0]))
+                via = point(ins.via) if ins.via is not None else None
+                failed.append(FailedPath(f"line {ins.line}", _path_points(ins.kind, current, via, end, kin),
+                                         errors[0]))
+            elif id(ins.target) not in seen:
+                markers.append(Marker(label, tuple(end)))
+            seen.add(id(ins.target))
+            current = end
+        return current
+
+    run(main, home, [main.name])
+    return _dedupe(markers), failed
+
+
+def _path_points(kind: str, start: np.ndarray, via: np.ndarray | None, end: np.ndarray, kin) -> np.ndarray:
+    """The tool path of a move as drawn: a line, or the arc through the via point."""
+    if kind == "C" and via is not None:
+        circle = circle_through(np.asarray(start), np.asarray(via), np.asarray(end))
+        if circle is not None:
+            centre, radius, u, v, _, sweep = circle
+            phi = np.linspace(0.0, sweep, 48)
+            return centre + radius * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
+    return np.array([start, end], dtype=np.float64)
+
+
+def _dedupe(markers: list[Marker]) -> list[Marker]:
+    out: list[Marker] = []
+    for m in markers:
+        same = next((k for k, o in enumerate(out)
+                     if np.linalg.norm(np.subtract(o.position_mm, m.position_mm)) < 0.5), None)
+        if same is None:
+            out.append(m)
+        elif m.label not in out[same].label.split(", "):
+            out[same] = Marker(f"{out[same].label}, {m.label}", out[same].position_mm)
+    return out
