@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -26,6 +27,7 @@ class CommandLog:
         self.inner = inner
         self.moves = 0
         self.last_move_t: float | None = None  # time.monotonic() right after the command was sent
+        self.history: deque = deque(maxlen=4096)  # (t, joints, gripper, duration_ms), newest last
         self._lock = threading.Lock()
 
     def move(self, joints_deg: Sequence[float], gripper_deg: float, duration_ms: int) -> None:
@@ -33,6 +35,8 @@ class CommandLog:
         with self._lock:
             self.moves += 1
             self.last_move_t = time.monotonic()
+            self.history.append((self.last_move_t, tuple(float(v) for v in joints_deg), float(gripper_deg),
+                                 int(duration_ms)))
 
     def read_joints(self):
         return self.inner.read_joints()
