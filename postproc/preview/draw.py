@@ -27,7 +27,7 @@ ROBOT = ROOT + "/robot/"
 PATH_RGBA = (0.1, 0.35, 0.95, 1.0)
 TARGET_RGBA = (0.1, 0.65, 0.25, 1.0)
 FAILED_RGBA = (0.95, 0.05, 0.05, 1.0)
-GRID_RGBA = (0.72, 0.72, 0.75, 1.0)
+GRID_RGBA = (0.55, 0.57, 0.62, 1.0)
 MARKER_RADIUS_M = 0.004
 LABEL_HEIGHT_M = 0.045
 LABEL_LIFT_M = 0.014
@@ -69,8 +69,10 @@ def pose_arm(scene: Scene, model: RobotModel, arm: ArmGeometry, joints_deg, grip
 
 
 def draw_table(scene: Scene, half_size_m: float = 0.35, step_m: float = 0.05) -> None:
-    """The table plane (z = 0) as a grid, in place of meshcat's 20 m one."""
+    """The table plane (z = 0) as a grid, in place of meshcat's 20 m one, on a light background."""
     scene.visible("/Grid", False)
+    scene.visible("/Axes", False)
+    scene.background((0.96, 0.97, 0.98), (0.78, 0.81, 0.85))
     ticks = np.arange(-half_size_m, half_size_m + 1e-9, step_m)
     pairs = []
     for t in ticks:
@@ -84,8 +86,7 @@ def draw_markers(scene: Scene, markers: Sequence[Marker]) -> None:
         scene.sphere(path + "/dot", MARKER_RADIUS_M * (1.5 if m.failed else 1.0),
                      FAILED_RGBA if m.failed else TARGET_RGBA)
         scene.transform(path, _at(np.asarray(m.position_mm) / 1000.0))
-        scene.label(path + "/label", m.label if not m.failed or not m.detail else f"{m.label}: {m.detail}",
-                    LABEL_HEIGHT_M)
+        scene.label(path + "/label", m.label, LABEL_HEIGHT_M)
         scene.transform(path + "/label", _label_pose())
 
 
@@ -97,8 +98,9 @@ def draw_failed_paths(scene: Scene, paths: Sequence[FailedPath]) -> None:
             scene.line(path + "/line", pts, FAILED_RGBA)
         scene.sphere(path + "/dot", MARKER_RADIUS_M * 1.5, FAILED_RGBA)
         scene.transform(path + "/dot", _at(pts[-1]))
-        scene.label(path + "/label", f.label if not f.detail else f"{f.label}: {f.detail}", LABEL_HEIGHT_M)
-        scene.transform(path + "/label", _at(pts[len(pts) // 2]) @ _label_pose())
+        scene.label(path + "/label", f.label, LABEL_HEIGHT_M)
+        middle = pts.mean(axis=0) if len(pts) == 2 else pts[len(pts) // 2]
+        scene.transform(path + "/label", _at(middle) @ _label_pose())
 
 
 def _at(p) -> np.ndarray:

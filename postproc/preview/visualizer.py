@@ -141,6 +141,10 @@ class Scene:
     def visible(self, path: str, on: bool) -> None:
         self.sink(SetProperty("visible", bool(on), _path(path)))
 
+    def background(self, top_rgb: Sequence[float], bottom_rgb: Sequence[float]) -> None:
+        self.sink(SetProperty("top_color", [float(c) for c in top_rgb], _path("/Background")))
+        self.sink(SetProperty("bottom_color", [float(c) for c in bottom_rgb], _path("/Background")))
+
     def camera(self, position: Sequence[float], target: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
         """Place the default camera (position relative to `target`, in our z-up frame)."""
         self.transform("/Cameras/default", _translation(target))

@@ -1,0 +1,132 @@
+"""`python -m postproc.preview INPUT [--html FILE] [--port N] [--speed F]`: preview a program.
+
+INPUT is a RoboDK program or a target list (converted and validated as `postproc` does, failures drawn in
+red), a RASM file (.rasm, assembled in memory) or a binary (.rbin). With --html the preview is written to
+a file and nothing is served; otherwise a viewer is served on 127.0.0.1 until Ctrl-C or SIGTERM.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from runtime.cliutil import ArgumentParser, finite_float, run_main
+from runtime.errors import EXIT_USAGE, UserError
+
+PROG = "postproc-preview"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The preview's options, for `postproc` to share: --preview, --html, --port, --speed."""
+    p.add_argument("--html", metavar="FILE", help="write the preview as one self-contained HTML file")
+    p.add_argument("--port", type=_port, default=None, help="port of the viewer on 127.0.0.1 (default: a free one)")
+    p.add_argument("--speed", type=_speed, default=1.0, metavar="F",
+                   help="play the motion F times as fast as the robot moves (default 1)")
+
+
+def build_parser() -> ArgumentParser:
+    p = ArgumentParser(prog=PROG, description=__doc__.splitlines()[0].split(": ", 1)[1])
+    p.add_argument("input", help="RoboDK program (.py), target list (.csv/.json), RASM (.rasm) or binary (.rbin)")
+    p.add_argument("--format", choices=("robodk", "csv", "json"), help="input format for postproc inputs")
+    add_arguments(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a port number: {text!r}") from None
+    if not 1 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"ports are 1..65535, not {value}")
+    return value
+
+
+def _speed(text: str) -> float:
+    value = finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
+    return value
+
+
+def load_input(path: Path, fmt: str | None, model):
+    """(trajectory, markers, failed) for any input the preview takes."""
+    from runtime.kinematics import Kinematics
+    from runtime.motion.trajectory import simulate
+    from runtime.rasm.binary import load_program
+
+    from .conversion import from_conversion, trajectory_of_rasm
+    from .overlay import markers_from_trajectory
+
+    kin = Kinematics(model)
+    suffix = path.suffix.lower()
+    if suffix in (".rasm", ".rbin") and fmt is None:
+        if suffix == ".rbin":
+            trajectory = simulate(load_program(path, model), model)
+        else:
+            try:
+                text = path.read_text(encoding="utf-8")
+            except (OSError, UnicodeDecodeError) as exc:
+                raise UserError(f"cannot read: {getattr(exc, 'strerror', None) or exc}", file=str(path)) from None
+            trajectory = _assembled(text, model, str(path))
+        return trajectory, markers_from_trajectory(trajectory, kin, names=None), []
+    from .. import convert  # noqa: F401  (postproc's conversion, as the postproc command runs it)
+    from ..convert import convert_file
+
+    result = convert_file(path, fmt=fmt)
+    preview = from_conversion(result, model, kin)
+    return preview.trajectory, preview.markers, preview.failed
+
+
+def _assembled(text: str, model, filename: str):
+    from runtime.motion.trajectory import simulate
+    from runtime.rasm.assembler import assemble
+    from runtime.rasm.binary import load_program
+
+    program = load_program(assemble(text, model, filename=filename, source_name=filename).to_bytes(), model)
+    return simulate(program, model)
+
+
+def show(trajectory, markers, failed, html: str | None = None, port: int | None = None, speed: float = 1.0,
+         model=None, out=None) -> None:
+    """What `--html FILE` and `--preview` do: write the file, or serve until Ctrl-C / SIGTERM."""
+    from . import serve, write_html
+    from .visualizer import PreviewError
+
+    out = out or sys.stderr
+    if not trajectory.finished:
+        print(f"preview: the run ends early: {trajectory.outcome}", file=out)
+    try:
+        if html:
+            try:
+                write_html(trajectory, markers, failed, html, speed_factor=speed, model=model)
+            except OSError as exc:
+                raise UserError(f"cannot write {html}: {exc.strerror or exc}", exit_code=EXIT_USAGE) from None
+            print(f"preview: wrote {html} ({trajectory.duration_s:.1f} s of motion, {len(markers)} targets, "
+                  f"{len(failed)} failures in red)", file=out)
+        else:
+            serve(trajectory, markers, failed, port=port, speed_factor=speed, model=model, out=sys.stdout)
+    except PreviewError as exc:
+        raise UserError(str(exc), exit_code=EXIT_USAGE) from None
+
+
+def run(args) -> int:
+    from robot_description import load
+
+    path = Path(args.input)
+    if not path.is_file():
+        raise UserError("no such file", file=str(path))
+    model = load()
+    trajectory, markers, failed = load_input(path, args.format, model)
+    show(trajectory, markers, failed, args.html, args.port, args.speed, model)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return run_main(PROG, build_parser, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
