@@ -27,6 +27,13 @@ typedef struct fk_model {
 
 /* One pose: SIMD across the five angles. */
 void fk_pose(const fk_model *m, double q1, double q2, double q3, double q4, double q5, double *out16);
+/* The same, for callers that keep one buffer per evaluator (the Python binding): six arguments
+ * instead of seven is a measurable part of a ~300 ns call from Python. */
+typedef struct fk_pose_buffer {
+    const fk_model *model;
+    double pose[16];
+} fk_pose_buffer;
+void fk_pose_into(fk_pose_buffer *b, double q1, double q2, double q3, double q4, double q5);
 /* n poses: q is (n,5), out is (n,4,4). */
 void fk_batch(const fk_model *m, const double *q, size_t n, double *out16);
 /* Trajectory validation: tool points (n,3) and ok[i] = 1 when pose i is within the joint limits and

@@ -43,6 +43,10 @@ void fk_pose(const fk_model *m, double q1, double q2, double q3, double q4, doub
     kernels()->pose(m, q1, q2, q3, q4, q5, out16);
 }
 
+void fk_pose_into(fk_pose_buffer *b, double q1, double q2, double q3, double q4, double q5) {
+    kernels()->pose(b->model, q1, q2, q3, q4, q5, b->pose);
+}
+
 void fk_batch(const fk_model *m, const double *q, size_t n, double *out16) {
     kernels()->batch(m, q, n, out16);
 }
@@ -68,6 +72,7 @@ const char *fk_isa_list(void) {
 }
 
 int fk_use_isa(const char *name) {
+    if (!name) return 0;
     for (size_t i = 0; i < N_CANDIDATES; i++)
         if (strcmp(candidates[i]->name, name) == 0 && runs_here(candidates[i])) {
             active = candidates[i];

@@ -20,9 +20,13 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from robot_description import load
+    from ..errors import UserError
     from ..kinematics import Kinematics
 
-    kin = Kinematics(load(), backend=args.backend)
+    try:
+        kin = Kinematics(load(), backend=args.backend)
+    except ValueError as exc:  # --backend native without the built kernels
+        raise UserError(str(exc)) from None
     joints = [args.j1, args.j2, args.j3, args.j4, args.j5]
     pose = kin.fk(joints)
     euler = kin.euler_deg(pose[:3, :3])
@@ -34,6 +38,7 @@ def run(args) -> int:
             "rotation": [[float(v) for v in row] for row in pose[:3, :3]],
             "euler_deg": [[float(a) for a in sol] for sol in euler],
             "within_limits": not limits,
+            "backend": kin.backend,
         }))
         return 0
     x, y, z = pose[:3, 3]

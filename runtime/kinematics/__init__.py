@@ -1,8 +1,9 @@
 """Kinematics of the arm: forward (equation (1)), Euler angles (equations (2)-(4)) and inverse.
 
 `Kinematics(model)` binds the robot description's geometry once; its methods take degrees and mm,
-which is what users and programs speak. The numpy code here is the reference; a native backend
-with the same results may be selected with `backend=`.
+which is what users and programs speak. The numpy code here is the reference. `backend="native"`
+runs forward kinematics on the C kernels of native/ (same results within 1e-9 mm); `"auto"`, the
+default, uses them when they were built and the numpy reference otherwise. IK stays on numpy.
 """
 from __future__ import annotations
 
@@ -24,28 +25,70 @@ BACKENDS = ("auto", "numpy", "native")
 class Kinematics:
     """FK, Euler decomposition and IK for one robot model. Holds no per-call state."""
 
-    def __init__(self, model: RobotModel, backend: str = "numpy"):
+    def __init__(self, model: RobotModel, backend: str = "auto"):
         if backend not in BACKENDS:
             raise ValueError(f"unknown kinematics backend {backend!r} (choose {', '.join(BACKENDS)})")
         self.model = model
         self.geometry = ChainGeometry.of(model)
-        self.backend = "numpy" if backend == "auto" else backend
-        if self.backend == "native":
-            raise ValueError("the native kinematics backend is not built in this installation")
+        self._native = None
+        if backend != "numpy":
+            from . import native  # warns once when the kernels were not built
+            if native.AVAILABLE or backend == "native":
+                self._native = native.NativeFK(model, self.geometry)  # raises when not built
+        self.backend = "numpy" if self._native is None else "native"
 
     # forward
     def fk(self, joints_deg) -> np.ndarray:
-        """The 4x4 tool pose (mm) for five joint angles in degrees."""
+        """The 4x4 tool pose (mm) for five joint angles in degrees (a new array)."""
+        if self._native is not None:
+            return self._native.fk(joints_deg)
         q = np.radians(np.asarray(joints_deg, dtype=np.float64).reshape(1, 5))
         return fk.fk_batch(self.geometry, q)[0]
 
+    def pose_evaluator(self):
+        """A function `evaluate(joints_deg) -> 4x4` for one pose at a time, as fast as Python allows.
+
+        It returns a read-only view of its own buffer, overwritten by its next call (copy the result
+        to keep it); make one per thread. On the native backend a call is one C call, no allocation.
+        """
+        if self._native is not None:
+            return self._native.evaluator()
+        buffer = np.empty((4, 4))
+        view = buffer.view()
+        view.flags.writeable = False
+
+        def evaluate(joints_deg):
+            buffer[...] = self.fk(joints_deg)
+            return view
+
+        evaluate.pose = view
+        return evaluate
+
     def fk_batch(self, joints_deg: np.ndarray) -> np.ndarray:
         """Tool poses (N,4,4) for joint angles (N,5) in degrees."""
+        if self._native is not None:
+            return self._native.fk_batch(joints_deg)
         return fk.fk_batch(self.geometry, np.radians(np.asarray(joints_deg, dtype=np.float64)))
 
     def positions_batch(self, joints_deg: np.ndarray) -> np.ndarray:
         """Tool points (N,3) in mm."""
+        if self._native is not None:
+            return self._native.positions_batch(joints_deg)
         return fk.positions_batch(self.geometry, np.radians(np.asarray(joints_deg, dtype=np.float64)))
+
+    def validate_batch(self, joints_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Trajectory check in one pass: tool points (N,3) mm and ok (N,) bool, where ok means within
+        the joint limits and every frame point (shoulder, elbow, wrist, J5, tool) at or above the
+        table plane. Degrees in; on the native backend no 4x4 matrix is formed."""
+        if self._native is not None:
+            return self._native.validate_batch(joints_deg)
+        q = np.asarray(joints_deg, dtype=np.float64)
+        points = fk.frame_points_batch(self.geometry, np.radians(q))
+        tol = 1e-9  # as Joint.within_limits and the table check of runtime.motion
+        ok = np.all((q >= np.asarray(self.model.lower_deg) - tol) & (q <= np.asarray(self.model.upper_deg) + tol),
+                    axis=1)
+        ok &= np.all(points[:, :, 2] >= self.model.table_z_mm - tol, axis=1)
+        return points[:, 4, :].copy(), ok
 
     def frame_points_batch(self, joints_deg: np.ndarray) -> np.ndarray:
         """Shoulder, elbow, wrist, J5 and tool points (N,5,3) in mm."""
