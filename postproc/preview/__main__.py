@@ -26,7 +26,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> ArgumentParser:
-    p = ArgumentParser(prog=PROG, description=__doc__.splitlines()[0].split(": ", 1)[1])
+    p = ArgumentParser(prog=PROG, description=(
+        "Preview a program in a browser: the arm from the robot description moving along the trajectory the "
+        "robot will follow (simulated through the interpreter and motion gate), with the tool path, the "
+        "targets, and whatever failed validation in red. Serves a viewer on 127.0.0.1 until Ctrl-C, or "
+        "writes one offline HTML file with --html."))
     p.add_argument("input", help="RoboDK program (.py), target list (.csv/.json), RASM (.rasm) or binary (.rbin)")
     p.add_argument("--format", choices=("robodk", "csv", "json"), help="input format for postproc inputs")
     add_arguments(p)
