@@ -31,13 +31,13 @@ $(BUILD)/test_fk-armhf: $(SRCS) test_fk.c $(HDRS)
 	$(ARMHF_CC) $(CFLAGS) -mcpu=cortex-a72 -mfpu=neon-fp-armv8 -mfloat-abi=hard -o $@ test_fk.c $(SRCS) -lm
 
 check: $(BUILD)/test_fk-host
-	./$< $(MODEL_ARGS)
+	$(abspath $<) $(MODEL_ARGS)
 
 check-aarch64: $(BUILD)/test_fk-aarch64
-	$(QEMU_AARCH64) ./$< $(MODEL_ARGS)
+	$(QEMU_AARCH64) $(abspath $<) $(MODEL_ARGS)
 
 check-armhf: $(BUILD)/test_fk-armhf
-	$(QEMU_ARM) ./$< $(MODEL_ARGS)
+	$(QEMU_ARM) $(abspath $<) $(MODEL_ARGS)
 
 check-all: check check-aarch64 check-armhf
 
