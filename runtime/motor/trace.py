@@ -221,15 +221,22 @@ def main(argv=None) -> int:
     except (OSError, ValueError) as exc:
         print(f"trace: error: {exc}", file=sys.stderr)
         return 2
+    try:
+        _print_moves(moves, args.json)
+    except BrokenPipeError:  # `| head`
+        sys.stderr.close()
+    return 0
+
+
+def _print_moves(moves: list[DecodedMove], as_json: bool) -> None:
     for m in moves:
-        if args.json:
+        if as_json:
             print(json.dumps({"t": m.t, "duration_ms": m.duration_ms, "joints_deg": list(m.joints_deg),
                               "gripper_deg": m.gripper_deg, "raw": m.raws}))
         else:
             joints = " ".join("-" if v is None else f"{v:8.3f}" for v in m.joints_deg)
             grip = "-" if m.gripper_deg is None else f"{m.gripper_deg:.3f}"
             print(f"t={m.t:9.3f}s  {m.duration_ms:5d} ms  joints {joints}  gripper {grip}")
-    return 0
 
 
 if __name__ == "__main__":
