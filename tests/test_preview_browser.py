@@ -1,0 +1,276 @@
+"""The preview in a real headless Chromium: the drawn arm is where our kinematics says, at any time.
+
+The page's global `viewer` (meshcat's three.js viewer) is driven through Playwright: the animation is
+paused and sought to a time, and the world position of the tool link's node is compared with FK of the
+recorded trajectory at that time. The browser is y-up: our (x, y, z) is (x, z, -y) there.
+"""
+from __future__ import annotations
+
+import io
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from runtime.kinematics import Kinematics
+from runtime.motion.trajectory import RecordingDriver, simulate
+from runtime.rasm.assembler import assemble
+from runtime.rasm.binary import load_program
+from runtime.robot import Speed, VirtualClock
+
+from conftest import ROOT
+
+pytestmark = pytest.mark.browser
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--disable-quic",
+        "--no-first-run", "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+SAMPLE = ROOT / "samples" / "pick_and_place.rasm"
+TOLERANCE_MM = 0.5
+
+NODE_POSITION = """([path, t]) => {
+    if (t !== null) { viewer.animator.pause(); viewer.animator.seek(t); }
+    let node = viewer.scene_tree;
+    for (const name of path) { node = node.children[name]; if (node === undefined) return null; }
+    node.object.updateWorldMatrix(true, false);
+    const e = node.object.matrixWorld.elements;
+    return [e[12] * 1000, e[13] * 1000, e[14] * 1000];
+}"""
+
+OBJECT_INFO = """(path) => {
+    let node = viewer.scene_tree;
+    for (const name of path.concat(["<object>"])) { node = node.children[name]; if (node === undefined) return null; }
+    const o = node.object;
+    return {type: o.type, color: o.material && o.material.color ? [o.material.color.r, o.material.color.g,
+            o.material.color.b] : null, vertexColors: o.geometry && o.geometry.attributes.color ?
+            Array.from(o.geometry.attributes.color.array.slice(0, 3)) : null,
+            points: o.geometry && o.geometry.attributes.position ? o.geometry.attributes.position.count : 0};
+}"""
+
+
+@pytest.fixture(scope="module")
+def browser(tmp_path_factory):
+    if not os.path.exists(CHROMIUM):
+        if os.environ.get("CI"):
+            pytest.fail(f"{CHROMIUM} is missing in CI (.ci/run installs Debian's chromium)")
+        pytest.skip(f"{CHROMIUM} is not installed (apt-get install chromium); the browser tests need it")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        context = p.chromium.launch_persistent_context(
+            str(tmp_path_factory.mktemp("chromium-profile")), executable_path=CHROMIUM, headless=True,
+            args=ARGS, viewport={"width": 800, "height": 600})
+        yield context
+        context.close()
+
+
+@pytest.fixture
+def page(browser):
+    page = browser.new_page()
+    errors = []
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    yield page
+    page.close()
+    assert errors == [], errors
+
+
+@pytest.fixture(scope="module")
+def sample_trajectory(model):
+    asm = assemble(SAMPLE.read_text(), model, filename=str(SAMPLE), source_name=SAMPLE.name)
+    return simulate(load_program(asm.to_bytes(), model), model)
+
+
+def tool_path_in_page(model):
+    from postproc.preview.scene import arm_geometry
+
+    return ["meshcat", "robot", *arm_geometry(model).path_of(model.tool_link).split("/")]
+
+
+def browser_xyz(p_mm) -> np.ndarray:
+    x, y, z = p_mm
+    return np.array([x, z, -y])
+
+
+def assert_tool_follows(page, model, trajectory, times, speed_factor=1.0):
+    kin = Kinematics(model)
+    path = tool_path_in_page(model)
+    worst = 0.0
+    for t in times:
+        shown = page.evaluate(NODE_POSITION, [path, t / speed_factor])
+        assert shown is not None, "the tool link's node is missing"
+        expected = browser_xyz(kin.fk(trajectory.sample(t)[0])[:3, 3])
+        error = float(np.linalg.norm(np.array(shown) - expected))
+        worst = max(worst, error)
+        assert error < TOLERANCE_MM, f"at t={t:.3f} s the drawn tool is {error:.3f} mm from FK"
+    return worst
+
+
+def seek_times(trajectory, n=9):
+    """Segment boundaries, the middles of segments, a time inside a wait, and random times."""
+    rng = np.random.default_rng(11)
+    segs = trajectory.segments
+    picks = [0.0, trajectory.duration_s]
+    picks += [segs[k].start_s + 0.5 * segs[k].segment.duration_s for k in rng.choice(len(segs), 3, replace=False)]
+    gaps = [(a.end_s, b.start_s) for a, b in zip(segs, segs[1:]) if b.start_s - a.end_s > 0.1]
+    if gaps:
+        picks.append(0.5 * (gaps[0][0] + gaps[0][1]))
+    picks += list(rng.uniform(0.0, trajectory.duration_s, n - len(picks)))
+    return picks
+
+
+def open_preview(page, url):
+    page.goto(url)
+    page.wait_for_function("window.viewer && viewer.animator && viewer.animator.duration > 0", timeout=15000)
+
+
+# --------------------------------------------------------------------------- the offline file
+def test_static_html_draws_the_arm_where_fk_says(page, model, sample_trajectory, tmp_path):
+    from postproc.preview import markers_from_trajectory, write_html
+
+    out = write_html(sample_trajectory, markers_from_trajectory(sample_trajectory, Kinematics(model)), [],
+                     tmp_path / "preview.html")
+    open_preview(page, out.as_uri())
+    duration = page.evaluate("viewer.animator.duration")
+    assert duration == pytest.approx(sample_trajectory.duration_s, abs=1e-3)
+    assert_tool_follows(page, model, sample_trajectory, seek_times(sample_trajectory))
+    info = page.evaluate(OBJECT_INFO, ["meshcat", "path"])
+    assert info["type"] == "Line" and info["points"] > 50
+    assert page.evaluate(OBJECT_INFO, ["meshcat", "targets", "0", "label"])["type"] == "Sprite"
+
+
+def test_speed_factor_plays_faster(page, model, sample_trajectory, tmp_path):
+    from postproc.preview import write_html
+
+    out = write_html(sample_trajectory, [], [], tmp_path / "fast.html", speed_factor=2.0)
+    open_preview(page, out.as_uri())
+    assert page.evaluate("viewer.animator.duration") == pytest.approx(sample_trajectory.duration_s / 2, abs=1e-3)
+    assert_tool_follows(page, model, sample_trajectory, [1.7, 9.3, 20.1], speed_factor=2.0)
+
+
+def test_failed_targets_and_segments_are_drawn_red(page, model, tmp_path):
+    from postproc.convert import convert_file
+    from postproc.preview import FailedPath, Marker, write_html
+    from postproc.preview.conversion import from_conversion
+
+    src = (ROOT / "samples" / "targets" / "pick_place.csv").read_text()
+    bad = tmp_path / "bad.csv"
+    bad.write_text(src.replace("place,L,,,,,,120,70,42", "place,L,,,,,,420,70,42"))
+    preview = from_conversion(convert_file(bad), model)
+    failed_paths = [f for f in preview.failed if isinstance(f, FailedPath)]
+    failed_markers = [f for f in preview.failed if isinstance(f, Marker)]
+    assert failed_paths and failed_markers
+    out = write_html(preview.trajectory, preview.markers, preview.failed, tmp_path / "bad.html")
+    open_preview(page, out.as_uri())
+    for k in range(len(failed_paths)):
+        line = page.evaluate(OBJECT_INFO, ["meshcat", "failed", str(k), "line"])
+        assert line is not None and line["type"] == "Line"
+        r, g, b = line["vertexColors"]
+        assert r > 0.9 and g < 0.1 and b < 0.1
+    colours = []
+    for k in range(len(preview.markers) + len(failed_markers)):
+        dot = page.evaluate(OBJECT_INFO, ["meshcat", "targets", str(k), "dot"])
+        colours.append(dot["color"])
+    red = [c for c in colours if c[0] > 0.8 and c[1] < 0.1 and c[2] < 0.1]
+    assert len(red) == len(failed_markers) and len(colours) - len(red) == len(preview.markers)
+    # the red marker for the unreachable target sits where the target is
+    k = len(preview.markers) + next(i for i, m in enumerate(failed_markers) if m.label == "place")
+    at = page.evaluate(NODE_POSITION, [["meshcat", "targets", str(k)], None])
+    assert np.allclose(at, browser_xyz(failed_markers[k - len(preview.markers)].position_mm), atol=TOLERANCE_MM)
+
+
+# --------------------------------------------------------------------------- the live viewer
+def _children(pid: int) -> list[int]:
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(entry.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def _port_open(port: int) -> bool:
+    with socket.socket() as s:
+        s.settimeout(0.5)
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+def test_served_preview_plays_and_sigterm_leaves_no_server(page, model, sample_trajectory, tmp_path):
+    port = _free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "postproc.preview", str(SAMPLE), "--port", str(port)],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("preview: open http://127.0.0.1:"), line + proc.stderr.read()
+        url = line.split()[2]
+        assert url == f"http://127.0.0.1:{port}/static/"
+        servers = _children(proc.pid)
+        assert servers, "the viewer server runs as a child process"
+        open_preview(page, url)
+        assert_tool_follows(page, model, sample_trajectory, seek_times(sample_trajectory, n=6))
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(10) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    deadline = time.monotonic() + 5
+    while any(_alive(pid) for pid in servers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(_alive(pid) for pid in servers), "the viewer server outlived the preview"
+    assert not _port_open(port)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_live_view_follows_a_moving_gate(page, model, kin):
+    from postproc.preview import LiveView
+    from runtime.motion import MotionGate
+
+    view = LiveView(model, out=io.StringIO())
+    try:
+        page.goto(view.url)
+        path = tool_path_in_page(model)
+        page.wait_for_function(f"""() => {{ let n = viewer.scene_tree;
+            for (const p of {path!r}) {{ n = n.children[p]; if (!n) return false; }} return true; }}""",
+                               timeout=15000)
+        home = browser_xyz(kin.fk(model.home_deg)[:3, 3])
+        assert np.allclose(page.evaluate(NODE_POSITION, [path, None]), home, atol=TOLERANCE_MM)
+        clock = VirtualClock()
+        gate = MotionGate(kin, RecordingDriver(clock, model.home_deg, model.home_gripper_deg), clock)
+        view.follow(gate, hz=50)
+        for target in ([40, 25, 10, -70, 30], [-35, -10, 40, -100, 0]):
+            gate.move_joints(target, Speed())
+            expected = browser_xyz(kin.fk(target)[:3, 3])
+            deadline = time.monotonic() + 5
+            while True:
+                shown = np.array(page.evaluate(NODE_POSITION, [path, None]))
+                if np.linalg.norm(shown - expected) < TOLERANCE_MM or time.monotonic() > deadline:
+                    break
+                time.sleep(0.05)
+            assert np.linalg.norm(shown - expected) < TOLERANCE_MM, (shown, expected)
+        server = view._served.server
+    finally:
+        view.close()
+    assert not server.running and not _port_open(server.port)
