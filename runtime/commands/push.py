@@ -72,7 +72,10 @@ def _split_run_args(args) -> list[str]:
 
 
 def run(args) -> int:
-    from ..deploy import ssh
+    try:
+        from ..deploy import ssh
+    except ImportError as exc:
+        raise UserError(f"armctl push needs paramiko ({exc}): pip install '.[host]'") from None
 
     run_args = _split_run_args(args)
     program = Path(args.program)
