@@ -2,7 +2,9 @@
 benchmark all go through here, so they convert identically."""
 from __future__ import annotations
 
+import gc
 import re
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -119,7 +121,21 @@ def convert_program(program: Program, kin: Kinematics | None = None, options: Op
     return Result(program, validation, emit(program, validation, name, allow_invalid=True))
 
 
+@contextmanager
+def no_gc():
+    """The conversion builds millions of small objects and frees none of them until the end: the
+    cyclic collector would re-scan them over and over (several times slower on long programs)."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
 def convert_file(path: str | Path, fmt: str | None = None, step_mm: float = 1.0, step_deg: float = 1.0,
                  progress: Progress | None = None, allow_invalid: bool = True) -> Result:
-    program = read(path, fmt)
-    return convert_program(program, options=Options(step_mm=step_mm, step_deg=step_deg), progress=progress)
+    with no_gc():
+        program = read(path, fmt)
+        return convert_program(program, options=Options(step_mm=step_mm, step_deg=step_deg), progress=progress)

@@ -18,7 +18,7 @@ import numpy as np
 
 from runtime.errors import EXIT_USAGE, UserError
 
-from . import poses
+from . import poses, robodk_lines
 from .program import (ERROR, NOTE, WARNING, Call, Comment, Diagnostic, Message, Move, Pause, Program,
                       RawCode, SetFrame, SetOutput, SetSpeed, SetTool, SetZone, SourceStatement, Subprogram,
                       Target, Unsupported, WaitInput)
@@ -92,15 +92,32 @@ def read_file(path: str | Path) -> Program:
 
 def read_text(text: str, file: str = "<input>") -> Program:
     """Parse the text and build the Program; a file that is not Python raises UserError (exit 2)."""
+    reader = _Reader(file, text)
+    aliases = {alias: POSE_FUNCTIONS[name] for name, alias in _ALIAS.findall(text)}
+    posts = set(_CONSTRUCTOR.findall(text))
     try:
-        tree = ast.parse(text, filename=file)
-    except SyntaxError as exc:
-        raise UserError(f"not a RoboDK program (invalid Python: {exc.msg})", file=file, line=exc.lineno,
-                        exit_code=EXIT_USAGE) from None
-    except (ValueError, RecursionError, MemoryError) as exc:
-        raise UserError(f"not a RoboDK program ({type(exc).__name__}: {exc})", file=file,
-                        exit_code=EXIT_USAGE) from None
-    return _Reader(file, text).read(tree)
+        items = robodk_lines.split(reader.lines, {**POSE_FUNCTIONS, **aliases}, posts)
+        trees = {}
+        for item in items:  # every run of other lines must parse on its own, or the whole file is parsed
+            if item[0] == "code":
+                trees[item[1]] = robodk_lines.parse_run(reader.lines, item[1], item[2], file)
+    except (SyntaxError, ValueError, RecursionError, MemoryError):
+        items = None
+    if items is None:
+        try:
+            trees = {1: ast.parse(text, filename=file)}
+        except SyntaxError as exc:
+            raise UserError(f"not a RoboDK program (invalid Python: {exc.msg})", file=file, line=exc.lineno,
+                            exit_code=EXIT_USAGE) from None
+        except (ValueError, RecursionError, MemoryError) as exc:
+            raise UserError(f"not a RoboDK program ({type(exc).__name__}: {exc})", file=file,
+                            exit_code=EXIT_USAGE) from None
+        items = [("code", 1, len(reader.lines))]
+    return reader.read(items, trees)
+
+
+_ALIAS = re.compile(r"\b(" + "|".join(POSE_FUNCTIONS) + r")\s+as\s+([A-Za-z_]\w*)")
+_CONSTRUCTOR = re.compile(r"^([A-Za-z_]\w*)\s*=\s*RobotPost\s*\(", re.M)
 
 
 class _Reader:
@@ -116,28 +133,64 @@ class _Reader:
         self.target_name = None
         self.target_name_via = None
         self.pose_defined_line: int | None = None
+        self.stopped = False  # after a top-level raise: nothing more runs
 
     # statements
-    def read(self, tree: ast.Module) -> Program:
-        body = tree.body
-        for i, stmt in enumerate(body):
-            if isinstance(stmt, ast.Raise):
-                self._raise(stmt)
-                for rest in body[i + 1:]:
-                    self._statement(rest, WARNING, "not reached: the program stops at the raise above")
-                break
-            self._top(stmt)
+    def read(self, items: list, trees: dict) -> Program:
+        for item in items:
+            if item[0] == "code":
+                for stmt in trees[item[1]].body:
+                    self._stmt(stmt)
+            else:
+                self._fast(*item)
         self._finish()
         return self.program
 
-    def _text(self, node: ast.AST) -> str:
-        line = self.lines[node.lineno - 1].strip() if node.lineno <= len(self.lines) else ""
-        return line if len(line) <= 120 else line[:117] + "..."
+    def _stmt(self, stmt: ast.stmt) -> None:
+        if self.stopped:
+            self._statement(stmt, WARNING, "not reached: the program stops at the raise above")
+        elif isinstance(stmt, ast.Raise):
+            self._raise(stmt)
+            self.stopped = True
+        else:
+            self._top(stmt)
 
-    def _statement(self, node: ast.stmt, severity: str | None = None, message: str | None = None) -> None:
-        stmt = SourceStatement(node.lineno, self._text(node))
+    def _fast(self, kind: str, line: int, obj: str, member: str, args) -> None:
+        """A one-line call or target-name assignment read by robodk_lines (no ast needed)."""
+        if self.stopped or obj != self.post_var:
+            return self._slow_line(line)
+        try:
+            values = _built(args)
+        except (ValueError, TypeError):
+            return self._slow_line(line)
+        if kind == "attr":
+            return self._attribute_value(member, values, line)
+        if member not in METHODS:
+            self._add(Unsupported(f"RobotPost has no method {member}; not converted", WARNING, line, member))
+            return
+        params, required = METHODS[member]
+        if len(values) > len(params):
+            self._add(Unsupported(f"{member}: takes at most {len(params)} arguments, got {len(values)}", ERROR,
+                                  line, member))
+            return
+        if len(values) < required:
+            self._add(Unsupported(f"{member}: missing argument {params[len(values)]}", ERROR, line, member))
+            return
+        self._dispatch(member, dict(zip(params, values)), line)
+
+    def _slow_line(self, line: int) -> None:
+        for stmt in robodk_lines.parse_run(self.lines, line, line, self.file).body:
+            self._stmt(stmt)
+
+    def _text(self, line: int) -> str:
+        text = self.lines[line - 1].strip() if 0 < line <= len(self.lines) else ""
+        return text if len(text) <= 120 else text[:117] + "..."
+
+    def _statement(self, node, severity: str | None = None, message: str | None = None) -> None:
+        line = node if isinstance(node, int) else node.lineno
+        stmt = SourceStatement(line, self._text(line))
         if severity is not None:
-            stmt.diagnostics.append(Diagnostic(node.lineno, severity, message))
+            stmt.diagnostics.append(Diagnostic(line, severity, message))
         self.program.statements.append(stmt)
 
     def _not_run(self, node: ast.stmt, what: str) -> None:
@@ -228,20 +281,23 @@ class _Reader:
         self._statement(stmt, *(diag or (None, None)))
 
     def _attribute(self, attr: str, value: ast.AST, stmt: ast.stmt) -> None:
+        try:
+            name = _literal(value, self.pose_names)
+        except NotLiteral:
+            name = None
+        self._attribute_value(attr, name, stmt.lineno)
+
+    def _attribute_value(self, attr: str, value, line: int) -> None:
         if attr in ("_TargetName", "_TargetNameVia"):
-            try:
-                name = _literal(value, self.pose_names)
-            except NotLiteral:
-                name = None
             if attr == "_TargetName":
-                self.target_name = name
+                self.target_name = value
             else:
-                self.target_name_via = name
-            self._statement(stmt)
+                self.target_name_via = value
+            self._statement(line)
         elif attr in ("_PoseTrack", "_PoseTurntable"):
-            self._statement(stmt, WARNING, f"{attr}: this arm has no external axes; ignored")
+            self._statement(line, WARNING, f"{attr}: this arm has no external axes; ignored")
         else:
-            self._statement(stmt, WARNING, f"attribute {attr} is not used by this post; ignored")
+            self._statement(line, WARNING, f"attribute {attr} is not used by this post; ignored")
 
     def _raise(self, stmt: ast.Raise) -> None:
         message = ""
@@ -270,7 +326,10 @@ class _Reader:
         except ValueError as exc:
             self._add(Unsupported(f"{name}: {exc}", ERROR, line, name))
             return
-        handler = getattr(self, "_m_" + name, None)
+        self._dispatch(name, args, line)
+
+    def _dispatch(self, name: str, args: dict, line: int) -> None:
+        handler = getattr(self, "_m_" + name)
         try:
             handler(args, line, name)
         except ValueError as exc:
@@ -500,6 +559,18 @@ def _literal(node: ast.AST, pose_names: dict):
     if isinstance(node, ast.Call):
         raise NotLiteral(node, "is a function call, which is not run")
     raise NotLiteral(node)
+
+
+def _built(value):
+    """Values from robodk_lines with its ('pose', kind, args) placeholders built into matrices."""
+    if isinstance(value, tuple) and value and value[0] == "pose":
+        try:
+            return _pose(value[1], [_built(a) for a in value[2]], None)
+        except NotLiteral:
+            raise ValueError("not a pose") from None
+    if isinstance(value, list):
+        return [_built(v) if type(v) in (list, tuple) else v for v in value]
+    return value
 
 
 def _pose(kind: str, args: list, node: ast.AST) -> np.ndarray:

@@ -1,6 +1,7 @@
 """The preview as one self-contained HTML file: no server, no network, opens from file://."""
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Sequence
 
@@ -27,4 +28,7 @@ def write_html(trajectory: Trajectory, markers: Sequence[Marker], failed: Sequen
     path = Path(path)
     text = html(trajectory, markers, failed, speed_factor, model, title or f"Preview: {path.stem}")
     write_atomic(path, text.encode("utf-8"))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, 0o666 & ~umask)  # a file to share, not a private temporary one
     return path
