@@ -231,6 +231,8 @@ def test_served_preview_plays_and_sigterm_leaves_no_server(page, model, sample_t
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+        proc.stdout.close()
+        proc.stderr.close()
     deadline = time.monotonic() + 5
     while any(_alive(pid) for pid in servers) and time.monotonic() < deadline:
         time.sleep(0.05)

@@ -108,8 +108,9 @@ def show(trajectory, markers, failed, html: str | None = None, port: int | None 
                 write_html(trajectory, markers, failed, html, speed_factor=speed, model=model)
             except OSError as exc:
                 raise UserError(f"cannot write {html}: {exc.strerror or exc}", exit_code=EXIT_USAGE) from None
-            print(f"preview: wrote {html} ({trajectory.duration_s:.1f} s of motion, {len(markers)} targets, "
-                  f"{len(failed)} failures in red)", file=out)
+            red = len(failed) + sum(1 for m in markers if m.failed)
+            print(f"preview: wrote {html} ({trajectory.duration_s:.1f} s of motion, "
+                  f"{len(markers) + len(failed) - red} targets, {red} failures in red)", file=out)
         else:
             serve(trajectory, markers, failed, port=port, speed_factor=speed, model=model, out=sys.stdout)
     except PreviewError as exc:

@@ -63,7 +63,7 @@ class Trajectory:
     events: tuple[Event, ...] = ()
     end_s: float = 0.0  # the program's end (waits after the last move included)
     outcome: str = "finished"  # "finished", or why the run ended early
-    _starts: tuple[float, ...] = field(default=(), repr=False, compare=False)
+    _starts: tuple[float, ...] = field(default=(), init=False, repr=False, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, "_starts", tuple(s.start_s for s in self.segments))
