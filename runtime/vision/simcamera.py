@@ -1,0 +1,104 @@
+"""A simulated wrist camera: renders coloured balls as the camera on the simulated arm sees them.
+
+The camera sits where `pinhole.Mount` says (the tool frame, looking along the tool's x axis, image
+upright at J5 = 0) with `pinhole.Pinhole` optics (640x480, 60 degrees across by default). Each
+`read()` asks `joints()` for the arm's current joint angles, so a tracker that moves the simulated
+arm sees the world move in the next frame. Balls are drawn as discs, far ones first.
+"""
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import cv2
+import numpy as np
+
+from ..kinematics import Kinematics, default
+from .pinhole import Mount, Pinhole
+
+COLORS_BGR = {"red": (40, 30, 200), "green": (50, 170, 40), "blue": (190, 90, 30), "yellow": (40, 200, 220)}
+
+
+@dataclass(frozen=True)
+class Ball:
+    position_mm: tuple[float, float, float]  # world (robot base) coordinates
+    color: str | tuple[int, int, int]  # a name of COLORS_BGR or a BGR triple
+    radius_mm: float = 20.0
+
+    @property
+    def bgr(self) -> tuple[int, int, int]:
+        return COLORS_BGR[self.color] if isinstance(self.color, str) else tuple(self.color)
+
+
+class SimCamera:
+    """A `camera.Source` that renders `balls` from the arm pose `joints()` returns."""
+
+    def __init__(self, joints: Callable[[], Sequence[float]], balls: Sequence[Ball] = (),
+                 kinematics: Kinematics | None = None, optics: Pinhole = Pinhole(), mount: Mount = Mount(),
+                 background_bgr: tuple[int, int, int] = (165, 170, 175), noise_sigma: float = 0.0, seed: int = 0):
+        self.joints = joints
+        self.kinematics = kinematics or default()
+        self.optics = optics
+        self.mount = mount
+        self._balls = tuple(balls)
+        self._background = np.full((optics.height, optics.width, 3), background_bgr, np.uint8)
+        self._noise_sigma = noise_sigma
+        self._rng = np.random.default_rng(seed)
+        self._lock = threading.Lock()
+        self._open = True
+        self.frames = 0
+
+    @property
+    def balls(self) -> tuple[Ball, ...]:
+        return self._balls
+
+    @balls.setter
+    def balls(self, balls: Sequence[Ball]) -> None:
+        self._balls = tuple(balls)  # one assignment: a frame sees the old list or the new one
+
+    def project(self, point_mm, joints_deg=None) -> tuple[float, float, float] | None:
+        """(x_px, y_px, depth_mm) of a world point, or None if it is behind the camera."""
+        centre, rot = self.mount.camera_pose(self.kinematics.fk(self.joints() if joints_deg is None else joints_deg))
+        cam = rot.T @ (np.asarray(point_mm, dtype=np.float64) - centre)
+        if cam[2] <= 1.0:
+            return None
+        f = self.optics.focal_px
+        return (self.optics.width / 2 + f * cam[0] / cam[2], self.optics.height / 2 + f * cam[1] / cam[2], float(cam[2]))
+
+    def render(self, joints_deg: Sequence[float]) -> np.ndarray:
+        frame = self._background.copy()
+        centre, rot = self.mount.camera_pose(self.kinematics.fk(joints_deg))
+        f = self.optics.focal_px
+        drawn = []
+        for ball in self._balls:
+            cam = rot.T @ (np.asarray(ball.position_mm, dtype=np.float64) - centre)
+            dist = float(np.linalg.norm(cam))
+            if cam[2] <= ball.radius_mm or dist <= ball.radius_mm:
+                continue  # behind the camera, or the camera is inside it
+            radius_px = f * ball.radius_mm / math.sqrt(dist * dist - ball.radius_mm ** 2)
+            x = self.optics.width / 2 + f * cam[0] / cam[2]
+            y = self.optics.height / 2 + f * cam[1] / cam[2]
+            drawn.append((cam[2], x, y, radius_px, ball.bgr))
+        for _, x, y, r, bgr in sorted(drawn, reverse=True):
+            if abs(x) > 1e5 or abs(y) > 1e5:
+                continue
+            shift = 4  # sub-pixel drawing; OpenCV's integer point i is the centre of pixel i, hence -0.5
+            cv2.circle(frame, (int(round((x - 0.5) * 16)), int(round((y - 0.5) * 16))), max(1, int(round(r * 16))),
+                       bgr, -1, cv2.LINE_AA, shift)
+        if self._noise_sigma > 0:
+            noise = self._rng.normal(0, self._noise_sigma, frame.shape).astype(np.float32)
+            frame = np.clip(frame + noise, 0, 255).astype(np.uint8)
+        return frame
+
+    def read(self) -> np.ndarray | None:
+        if not self._open:
+            return None
+        with self._lock:
+            frame = self.render(self.joints())
+            self.frames += 1
+        return frame
+
+    def close(self) -> None:
+        self._open = False
