@@ -12,7 +12,7 @@ QEMU_AARCH64 ?= qemu-aarch64 -L /usr/aarch64-linux-gnu
 QEMU_ARM ?= qemu-arm -L /usr/arm-linux-gnueabihf
 BUILD ?= build
 
-SRCS := fk_dispatch.c fk_scalar.c fk_sse2.c fk_avx2.c fk_neon.c fk_iterative.c fk_f32.c fk_bench.c
+SRCS := fk_dispatch.c fk_scalar.c fk_sse2.c fk_avx2.c fk_avx512.c fk_neon.c fk_iterative.c fk_f32.c fk_bench.c
 HDRS := $(wildcard *.h)
 MODEL_ARGS = $(shell $(PYTHON) model_args.py)
 

@@ -13,7 +13,7 @@ from pathlib import Path
 from cffi import FFI
 
 HERE = Path(__file__).resolve().parent
-SOURCES = ["fk_dispatch.c", "fk_scalar.c", "fk_sse2.c", "fk_avx2.c", "fk_neon.c", "fk_iterative.c",
+SOURCES = ["fk_dispatch.c", "fk_scalar.c", "fk_sse2.c", "fk_avx2.c", "fk_avx512.c", "fk_neon.c", "fk_iterative.c",
            "fk_f32.c", "fk_bench.c"]
 
 

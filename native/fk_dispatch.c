@@ -5,6 +5,7 @@
 
 static const fk_kernels *const candidates[] = {
 #ifdef FK_HAVE_X86
+    &fk_kernels_avx512,
     &fk_kernels_avx2,
     &fk_kernels_sse2,
 #endif
@@ -17,6 +18,10 @@ static const fk_kernels *const candidates[] = {
 
 static int runs_here(const fk_kernels *k) {
 #ifdef FK_HAVE_X86
+    if (k == &fk_kernels_avx512) {
+        __builtin_cpu_init();
+        return __builtin_cpu_supports("avx512f");
+    }
     if (k == &fk_kernels_avx2) {
         __builtin_cpu_init();
         return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");

@@ -16,6 +16,7 @@ extern const fk_kernels fk_kernels_scalar;
 #define FK_HAVE_X86 1
 extern const fk_kernels fk_kernels_sse2;
 extern const fk_kernels fk_kernels_avx2;
+extern const fk_kernels fk_kernels_avx512;
 #endif
 #if defined(__aarch64__)
 #define FK_HAVE_NEON64 1

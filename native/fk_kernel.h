@@ -65,13 +65,13 @@ static inline void FK_FN(block)(const fk_model *m, const double *q, double *out)
     FK_FN(sincos_deg)(q5, &s5, &c5);
     FK_FN(planar)(m, s2, c2, s3, c3, sp, cp, &reach, &z);
     vd c1sp = vmul(c1, sp), s1sp = vmul(s1, sp);
-    vd zero = vset1(0.0);
     vstore_row(out, vmul(c1, cp), vfnma(s1, c5, vmul(c1sp, s5)), vfma(s1, s5, vmul(c1sp, c5)),
                vmul(c1, reach));
     vstore_row(out + 4, vmul(s1, cp), vfma(c1, c5, vmul(s1sp, s5)), vfnma(c1, s5, vmul(s1sp, c5)),
                vmul(s1, reach));
     vstore_row(out + 8, vxor(sp, vset1(-0.0)), vmul(cp, s5), vmul(cp, c5), z);
-    vstore_row(out + 12, zero, zero, zero, vset1(1.0));
+    static const double last_row[4] = {0.0, 0.0, 0.0, 1.0};
+    for (int l = 0; l < FK_W; l++) memcpy(out + 16 * l + 12, last_row, sizeof last_row);
 }
 
 static void FK_FN(batch)(const fk_model *m, const double *q, size_t n, double *out) {
@@ -149,7 +149,11 @@ static void FK_FN(pose)(const fk_model *m, double q1, double q2, double q3, doub
                         double *out) {
     double a3 = q2 + q3, p = a3 + q4;
     double s[8], c[8];
-#if FK_W == 4
+#if FK_W == 8
+    vd va = _mm512_setr_pd(q1, q2, a3, p, q5, q5, q5, q5), vs, vc;
+    FK_FN(sincos_deg)(va, &vs, &vc);
+    vstore(s, vs); vstore(c, vc);
+#elif FK_W == 4
     vd va = _mm256_setr_pd(q1, q2, a3, p), vs, vc;
     FK_FN(sincos_deg)(va, &vs, &vc);
     vstore(s, vs); vstore(c, vc);

@@ -64,11 +64,12 @@ class Kinematics:
         evaluate.pose = view
         return evaluate
 
-    def fk_batch(self, joints_deg: np.ndarray) -> np.ndarray:
-        """Tool poses (N,4,4) for joint angles (N,5) in degrees."""
+    def fk_batch(self, joints_deg: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Tool poses (N,4,4) for joint angles (N,5) in degrees; `out` reuses an array of that shape
+        (for a million poses, fresh memory costs more than the kinematics)."""
         if self._native is not None:
-            return self._native.fk_batch(joints_deg)
-        return fk.fk_batch(self.geometry, np.radians(np.asarray(joints_deg, dtype=np.float64)))
+            return self._native.fk_batch(joints_deg, out)
+        return fk.fk_batch(self.geometry, np.radians(np.asarray(joints_deg, dtype=np.float64)), out)
 
     def positions_batch(self, joints_deg: np.ndarray) -> np.ndarray:
         """Tool points (N,3) in mm."""

@@ -118,9 +118,12 @@ class NativeFK:
             joints_deg = _five(joints_deg)
         return evaluate(joints_deg).copy()
 
-    def fk_batch(self, joints_deg) -> np.ndarray:
+    def fk_batch(self, joints_deg, out: np.ndarray | None = None) -> np.ndarray:
         q = _batch(joints_deg)
-        out = np.empty((q.shape[0], 4, 4))
+        if out is None:
+            out = np.empty((q.shape[0], 4, 4))
+        elif out.shape != (q.shape[0], 4, 4) or out.dtype != np.float64 or not out.flags.c_contiguous:
+            raise ValueError(f"out must be a C-contiguous float64 array of shape {(q.shape[0], 4, 4)}")
         ffi = self._ffi
         self._lib.fk_batch(self._model, ffi.from_buffer("double[]", q), q.shape[0],
                            ffi.from_buffer("double[]", out))
