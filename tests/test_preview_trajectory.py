@@ -232,7 +232,7 @@ def test_html_file_is_self_contained(model, tmp_path):
 
 
 def test_command_errors_are_one_line(tmp_path, capsys):
-    from postproc.preview.__main__ import main
+    from postproc.preview.command import main
 
     assert main(["missing.rasm", "--html", str(tmp_path / "x.html")]) == 2
     with pytest.raises(SystemExit) as bad_speed:
@@ -251,3 +251,20 @@ def test_command_errors_are_one_line(tmp_path, capsys):
         port = busy.getsockname()[1]
         assert main([str(SAMPLE), "--port", str(port)]) == 2
     assert f"port {port} on 127.0.0.1 is in use" in capsys.readouterr().err
+
+
+def test_postproc_hook_writes_the_preview_of_a_conversion(model, tmp_path, capsys):
+    """What `postproc INPUT --html FILE` does through postproc.preview.command."""
+    from runtime.cliutil import ArgumentParser
+
+    from postproc.convert import convert_file
+    from postproc.preview.command import add_arguments, preview_conversion
+
+    parser = ArgumentParser(prog="postproc")
+    add_arguments(parser, preview_flag=True)
+    args = parser.parse_args(["--html", str(tmp_path / "job.html"), "--speed", "1.5"])
+    assert not args.preview and args.port is None
+    result = convert_file(bad_target_list(tmp_path))
+    preview_conversion(result, html=args.html, serve=args.preview, port=args.port, speed=args.speed, model=model)
+    assert (tmp_path / "job.html").stat().st_size > 0.5e6
+    assert "failures in red" in capsys.readouterr().err

@@ -1,5 +1,8 @@
 """`python -m postproc.preview INPUT [--html FILE] [--port N] [--speed F]`: preview a program.
 
+`postproc` shares the options with `add_arguments(parser, preview_flag=True)` and, after converting,
+calls `preview_conversion(result, html=args.html, serve=args.preview, port=args.port, speed=args.speed)`.
+
 INPUT is a RoboDK program or a target list (converted and validated as `postproc` does, failures drawn in
 red), a RASM file (.rasm, assembled in memory) or a binary (.rbin). With --html the preview is written to
 a file and nothing is served; otherwise a viewer is served on 127.0.0.1 until Ctrl-C or SIGTERM.
@@ -17,8 +20,11 @@ from runtime.errors import EXIT_USAGE, UserError
 PROG = "postproc-preview"
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """The preview's options, for `postproc` to share: --preview, --html, --port, --speed."""
+def add_arguments(p: argparse.ArgumentParser, preview_flag: bool = False) -> None:
+    """The preview's options: --html, --port, --speed (and --preview, for `postproc`)."""
+    if preview_flag:
+        p.add_argument("--preview", action="store_true",
+                       help="show the trajectory in a browser tab (a viewer on 127.0.0.1) until Ctrl-C")
     p.add_argument("--html", metavar="FILE", help="write the preview as one self-contained HTML file")
     p.add_argument("--port", type=_port, default=None, help="port of the viewer on 127.0.0.1 (default: a free one)")
     p.add_argument("--speed", type=_speed, default=1.0, metavar="F",
@@ -76,8 +82,7 @@ def load_input(path: Path, fmt: str | None, model):
                 raise UserError(f"cannot read: {getattr(exc, 'strerror', None) or exc}", file=str(path)) from None
             trajectory = _assembled(text, model, str(path))
         return trajectory, markers_from_trajectory(trajectory, kin, names=None), []
-    from .. import convert  # noqa: F401  (postproc's conversion, as the postproc command runs it)
-    from ..convert import convert_file
+    from ..convert import convert_file  # converted and validated as the postproc command does
 
     result = convert_file(path, fmt=fmt)
     preview = from_conversion(result, model, kin)
@@ -93,13 +98,29 @@ def _assembled(text: str, model, filename: str):
     return simulate(program, model)
 
 
+def preview_conversion(result, html: str | None = None, serve: bool = False, port: int | None = None,
+                       speed: float = 1.0, model=None) -> None:
+    """`postproc ... --preview` / `--html FILE`: preview a postproc.convert result (failures in red)."""
+    from robot_description import load
+
+    from .conversion import from_conversion
+
+    model = model or load()
+    preview = from_conversion(result, model)
+    show(preview.trajectory, preview.markers, preview.failed, html, port, speed, model, serve=serve)
+
+
 def show(trajectory, markers, failed, html: str | None = None, port: int | None = None, speed: float = 1.0,
-         model=None, out=None) -> None:
-    """What `--html FILE` and `--preview` do: write the file, or serve until Ctrl-C / SIGTERM."""
-    from . import serve, write_html
+         model=None, out=None, serve: bool | None = None) -> None:
+    """Write the HTML file when `html` is given; serve until Ctrl-C / SIGTERM when `serve` is true
+    (by default: when no file is asked for)."""
+    from . import write_html
+    from .live import serve as serve_viewer
     from .visualizer import PreviewError
 
     out = out or sys.stderr
+    if serve is None:
+        serve = not html
     if not trajectory.finished:
         print(f"preview: the run ends early: {trajectory.outcome}", file=out)
     try:
@@ -111,8 +132,8 @@ def show(trajectory, markers, failed, html: str | None = None, port: int | None 
             red = len(failed) + sum(1 for m in markers if m.failed)
             print(f"preview: wrote {html} ({trajectory.duration_s:.1f} s of motion, "
                   f"{len(markers) + len(failed) - red} targets, {red} failures in red)", file=out)
-        else:
-            serve(trajectory, markers, failed, port=port, speed_factor=speed, model=model, out=sys.stdout)
+        if serve:
+            serve_viewer(trajectory, markers, failed, port=port, speed_factor=speed, model=model, out=sys.stdout)
     except PreviewError as exc:
         raise UserError(str(exc), exit_code=EXIT_USAGE) from None
 
@@ -132,6 +153,3 @@ def run(args) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     return run_main(PROG, build_parser, argv)
 
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -53,7 +53,7 @@ def serve(trajectory: Trajectory, markers: Sequence[Marker] = (), failed: Sequen
     The animation starts when a browser opens the page (and again with the viewer's play/reset buttons)."""
     out = out or sys.stdout
     served = _Served(port)
-    previous = _terminate_as_interrupt()
+    previous = _interrupt_on_signals()
     try:
         build(served.scene, model or load(), trajectory, markers, failed, speed_factor)
         print(f"preview: open {served.url}  ({trajectory.duration_s / speed_factor:.1f} s; Ctrl-C ends it)",
@@ -67,16 +67,18 @@ def serve(trajectory: Trajectory, markers: Sequence[Marker] = (), failed: Sequen
         pass
     finally:
         served.close()
-        signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
-def _terminate_as_interrupt():
-    """SIGTERM ends serve() like Ctrl-C does, so the server is stopped (only from the main thread)."""
+def _interrupt_on_signals() -> dict:
+    """SIGTERM and SIGINT end serve() as Ctrl-C does (also when started in the background, where SIGINT
+    is ignored), so that the server is stopped. Signals can be handled from the main thread only."""
     def handler(signum, frame):
         raise KeyboardInterrupt
-    if threading.current_thread() is threading.main_thread():
-        return signal.signal(signal.SIGTERM, handler)
-    return signal.getsignal(signal.SIGTERM)
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    return {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
 
 
 class LiveView:

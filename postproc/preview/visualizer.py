@@ -272,7 +272,7 @@ class ViewerServer:
             if self.proc.poll() is not None:
                 break
             time.sleep(0.02)
-        self.stop()
+        self.stop(keep_log=True)
         tail = Path(self.log.name).read_text(errors="replace").strip().splitlines()[-1:]
         raise PreviewError(f"the viewer server did not start on port {self.port}"
                            + (f": {tail[0]}" if tail else "") + f" (log: {self.log.name})")
@@ -281,7 +281,8 @@ class ViewerServer:
     def running(self) -> bool:
         return self.proc.poll() is None
 
-    def stop(self) -> None:
+    def stop(self, keep_log: bool = False) -> None:
+        """End the server (SIGTERM to its process group, then SIGKILL) and remove its log."""
         if self.proc.poll() is None:
             try:
                 os.killpg(self.proc.pid, signal.SIGTERM)
@@ -295,6 +296,8 @@ class ViewerServer:
         if self.proc.stdout and not self.proc.stdout.closed:
             self.proc.stdout.close()
         self.log.close()
+        if not keep_log:
+            Path(self.log.name).unlink(missing_ok=True)
 
 
 def _project_root() -> str:
