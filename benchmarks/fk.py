@@ -62,9 +62,11 @@ def batch(ref: Kinematics, nat: Kinematics, n: int, repeats: int) -> dict:
             return (time.perf_counter_ns() - t0) / n
         return run
 
-    nat.fk_batch(q), nat.validate_batch(q), ref.fk_batch(q)  # warm up allocator and caches
+    out = np.empty((n, 4, 4))
+    nat.fk_batch(q), nat.validate_batch(q), ref.fk_batch(q), nat.fk_batch(q, out)  # warm up
     return alternate({"numpy": timed(ref.fk_batch), "native": timed(nat.fk_batch),
-                      "fused": timed(nat.validate_batch)}, repeats)
+                      "fused": timed(nat.validate_batch),
+                      "native_out": timed(lambda q: nat.fk_batch(q, out))}, repeats)
 
 
 def in_c(nat: Kinematics, repeats: int) -> dict:
@@ -96,10 +98,12 @@ def report(r: dict) -> str:
              f"{'':34s}{'numpy':>10s}{'native':>10s}{'ratio':>9s}",
              f"{'one pose from Python (evaluator)':34s}{s['numpy']:10.0f}{s['native']:10.0f}{s['numpy'] / s['native']:8.1f}x",
              f"{'one pose, fk() -> new array':34s}{s['numpy']:10.0f}{s['native_fk']:10.0f}{s['numpy'] / s['native_fk']:8.1f}x",
-             "", f"{'batch N':34s}{'numpy':>10s}{'native':>10s}{'ratio':>9s}{'fused':>10s}{'ratio':>9s}"]
+             "", f"{'batch N':34s}{'numpy':>10s}{'native':>10s}{'ratio':>9s}{'fused':>10s}{'ratio':>9s}"
+                f"{'out=':>10s}"]
     for n, v in b.items():
         lines.append(f"{int(n):>34,d}{v['numpy']:10.1f}{v['native']:10.1f}{v['numpy'] / v['native']:8.1f}x"
-                     f"{v['fused']:10.1f}{v['numpy'] / v['fused']:8.1f}x")
+                     f"{v['fused']:10.1f}{v['numpy'] / v['fused']:8.1f}x{v['native_out']:10.1f}")
+    lines.append(f"{'':34s}(fused: positions + ok flags, no 4x4; out=: native into a reused array)")
     c_ratio = r["c_iterative_ns"] / r["c_simd_ns"]
     lines += ["", f"{'in C, one pose at a time':34s}{'iterative':>10s}{'SIMD':>10s}{'ratio':>9s}",
               f"{'':34s}{r['c_iterative_ns']:10.1f}{r['c_simd_ns']:10.1f}{c_ratio:8.1f}x",

@@ -52,7 +52,8 @@ static inline void FK_FN(planar)(const fk_model *m, vd s2, vd c2, vd s3, vd c3, 
     *z = vfnma(l5, sp, vfma(l3, c3, vfma(l2, c2, vset1(m->base_mm + m->shoulder_mm))));
 }
 
-/* FK_W poses from q (stride 5) into out (stride 16) */
+/* FK_W poses from q (stride 5) into out (stride 16). Plain stores: streaming ones were measured
+ * slower here, even for outputs of 128 MB (a large last-level cache takes them). */
 static inline void FK_FN(block)(const fk_model *m, const double *q, double *out) {
     vd q1 = vgather5(q), q2 = vgather5(q + 1), q3 = vgather5(q + 2);
     vd q4 = vgather5(q + 3), q5 = vgather5(q + 4);
@@ -70,7 +71,7 @@ static inline void FK_FN(block)(const fk_model *m, const double *q, double *out)
     vstore_row(out + 4, vmul(s1, cp), vfma(c1, c5, vmul(s1sp, s5)), vfnma(c1, s5, vmul(s1sp, c5)),
                vmul(s1, reach));
     vstore_row(out + 8, vxor(sp, vset1(-0.0)), vmul(cp, s5), vmul(cp, c5), z);
-    static const double last_row[4] = {0.0, 0.0, 0.0, 1.0};
+    static const double last_row[4] = {0.0, 0.0, 0.0, 1.0}; /* constant: no shuffles */
     for (int l = 0; l < FK_W; l++) memcpy(out + 16 * l + 12, last_row, sizeof last_row);
 }
 

@@ -113,6 +113,24 @@ static void check_tails(const fk_model *m, const char *isa) {
     }
 }
 
+/* A large output, 64-byte aligned and not: the same poses whatever the alignment. */
+static void check_large_output(const fk_model *m, const char *isa) {
+    const size_t n = 70001;
+    double *q = malloc(n * 5 * sizeof(double));
+    double *aligned = aligned_alloc(64, (n * 16 + 8) * sizeof(double));
+    double *shifted = malloc((n * 16 + 1) * sizeof(double));
+    double ref[16];
+    make_angles(q, n, 720.0);
+    fk_batch(m, q, n, aligned);
+    fk_batch(m, q, n, shifted + 1); /* 8-byte aligned only */
+    CHECK(memcmp(aligned, shifted + 1, n * 16 * sizeof(double)) == 0, "%s: poses depend on output alignment", isa);
+    for (size_t i = 0; i < n; i += 997) {
+        fk_chain_iterative(m, q + 5 * i, ref);
+        CHECK(max_diff(aligned + 16 * i, ref, 16) <= 1e-9, "%s: large output pose %zu", isa, i);
+    }
+    free(q); free(aligned); free(shifted);
+}
+
 /* Large angles with exact sums (multiples of 2^-6 plus whole turns): must equal the small ones. */
 static void check_large(const fk_model *m, const char *isa) {
     double small[5], big[5], a[16], b[16], worst = 0.0;
@@ -228,6 +246,7 @@ static void check_model(const fk_model *m) {
         check_against_chain(m, isa, 720.0);
         check_against_chain(m, isa, 1e4);
         check_tails(m, isa);
+        check_large_output(m, isa);
         check_large(m, isa);
         check_validate(m, isa);
     }
