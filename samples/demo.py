@@ -26,8 +26,13 @@ def step(title: str, *argv: str) -> None:
 def main() -> None:
     OUT.mkdir(exist_ok=True)
     os.chdir(HERE.parent)
-    step("Forward kinematics of a sample pose", "armctl", "fk", "10", "20", "-30", "-60", "15")
-    step("Inverse kinematics back to the joints", "armctl", "ik", "150", "30", "120", "--pitch", "45", "--roll", "15")
+    sample = "samples/robodk/pick_and_place.py"
+    step("Post-process and validate the RoboDK program", "postproc", sample, "-o", "out/job.rasm",
+         "--report", "out/report.json")
+    step("Assemble", "rasm", "asm", "out/job.rasm", "-o", "out/job.rbin")
+    step("Run on the simulated arm (byte-level coprocessor model)", "armctl", "run", "out/job.rbin", "--sim",
+         "--input", "8=1", "--trace", "out/trace.jsonl", "--bus-trace", "out/bus.jsonl", "--json")
+    step("Forward kinematics of the last pose", "armctl", "fk", "0", "0", "0", "-90", "0")
     print(f"\ndemo: done; outputs in {OUT}")
 
 
