@@ -246,7 +246,19 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_live_view_follows_a_moving_gate(page, model, kin):
+def wait_for_position(page, path, expected, timeout_s=5.0):
+    """Poll the page until the node is at `expected` (mm, browser frame); the live view is asynchronous."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        shown = page.evaluate(NODE_POSITION, [path, None])
+        error = np.inf if shown is None else float(np.linalg.norm(np.array(shown) - expected))
+        if error < TOLERANCE_MM or time.monotonic() > deadline:
+            break
+        time.sleep(0.05)
+    assert error < TOLERANCE_MM, (shown, expected)
+
+
+def test_live_view_follows_a_moving_gate(browser, page, model, kin):
     from postproc.preview import LiveView
     from runtime.motion import MotionGate
 
@@ -265,13 +277,13 @@ def test_live_view_follows_a_moving_gate(page, model, kin):
         for target in ([40, 25, 10, -70, 30], [-35, -10, 40, -100, 0]):
             gate.move_joints(target, Speed())
             expected = browser_xyz(kin.fk(target)[:3, 3])
-            deadline = time.monotonic() + 5
-            while True:
-                shown = np.array(page.evaluate(NODE_POSITION, [path, None]))
-                if np.linalg.norm(shown - expected) < TOLERANCE_MM or time.monotonic() > deadline:
-                    break
-                time.sleep(0.05)
-            assert np.linalg.norm(shown - expected) < TOLERANCE_MM, (shown, expected)
+            wait_for_position(page, path, expected)
+        # a tab opened later shows where the arm is now (the server replays the scene)
+        late = browser.new_page()
+        late.goto(view.url)
+        late.wait_for_function("window.viewer !== undefined")
+        wait_for_position(late, path, expected)
+        late.close()
         server = view._served.server
     finally:
         view.close()

@@ -67,7 +67,7 @@ def load_input(path: Path, fmt: str | None, model):
     from runtime.motion.trajectory import simulate
     from runtime.rasm.binary import load_program
 
-    from .conversion import from_conversion, trajectory_of_rasm
+    from .conversion import from_conversion
     from .overlay import markers_from_trajectory
 
     kin = Kinematics(model)
