@@ -70,11 +70,14 @@ def make_scene(rng: np.random.Generator, width: int = 640, height: int = 480, co
         lo, hi = HUES[name][int(rng.integers(len(HUES[name])))]
         hue, sat, val = rng.uniform(lo, hi), rng.uniform(170, 250), rng.uniform(150, 235)
         # Shading: brighter towards the top left, like a lamp above the table.
-        yy, xx = np.mgrid[0:height, 0:width].astype(np.float32)
-        shade = 1.0 - 0.25 * (((xx - at[0]) / size[0] + (yy - at[1]) / size[1]) / 2.0).clip(0, 1)
+        x0, y0 = at
+        yy, xx = np.mgrid[0:size[1], 0:size[0]].astype(np.float32)
+        shade = 1.0 - 0.25 * ((xx / size[0] + yy / size[1]) / 2.0)
         colour = np.float32(_hsv_to_bgr(hue, sat, val))
         painted = np.clip(colour[None, None, :] * shade[..., None], 0, 255).astype(np.uint8)
-        frame[mask > 0] = painted[mask > 0]
+        region = frame[y0:y0 + size[1], x0:x0 + size[0]]
+        inside = mask[y0:y0 + size[1], x0:x0 + size[0]] > 0
+        region[inside] = painted[inside]
         if occlude:
             mask = _occlude(rng, frame, mask, box)
         scene.truth[name] = _box_of(mask)
