@@ -85,10 +85,10 @@ def measure(quick: bool) -> dict:
     ref = Kinematics(model, backend="numpy")
     nat = Kinematics(model, backend="native")
     sizes = (1000, 100_000) if quick else (1000, 100_000, 1_000_000)
-    reps = {1000: 41, 100_000: 9, 1_000_000: 3}
-    result = {"isa": native.isa(), "single_ns": single(ref, nat, 5 if quick else 9, 20_000 if quick else 100_000),
+    reps = {1000: 101, 100_000: 21, 1_000_000: 5}
+    result = {"isa": native.isa(), "single_ns": single(ref, nat, 5 if quick else 21, 20_000),
               "batch_ns": {str(n): batch(ref, nat, n, reps[n] // (3 if quick else 1) or 1) for n in sizes}}
-    result.update(in_c(nat, 5 if quick else 15))
+    result.update(in_c(nat, 5 if quick else 21))
     return result
 
 
