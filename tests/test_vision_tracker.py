@@ -248,3 +248,48 @@ def test_bad_follow_arguments(rig):
         tracker.follow("red", 0, until_centred=False)
     with pytest.raises(ValueError):
         tracker.follow("red", float("nan"), until_centred=True)
+
+
+def test_follow_at_a_joint_limit_ends_instead_of_waiting_forever(kin, model):
+    joints = np.array([85.0, 30.0, 30.0, -20.0, 0.0])
+    arm = InstantArm(model, joints)
+    cam = SimCamera(arm.joints, [ball_at(kin, joints, -25, 0)])
+    with CameraTracker(cam, arm, settings=FAST) as tracker:
+        result = tracker.follow("red", 0, until_centred=True)  # no time limit
+        assert result.found and not result.centred and tracker.log.reason == "at limit"
+        assert all(not model.limit_violations(list(q)) for q in arm.moves)
+
+
+def test_open_tracker_sim_and_the_pendant_view(model):
+    import cv2
+    from runtime.vision.tracker import open_tracker
+    from runtime.vision.view import CameraView
+    arm = InstantArm(model)
+    tracker = open_tracker(arm, sim=True)
+    view = CameraView(tracker)
+    try:
+        for colour in ("red", "green", "blue"):  # the bundled scene shows all three from START
+            assert tracker.find(colour).found, colour
+        image = cv2.imdecode(np.frombuffer(view.jpeg(), np.uint8), cv2.IMREAD_COLOR)
+        assert image.shape == (480, 640, 3)
+        result = tracker.follow("green", 5000, until_centred=True)
+        assert result.centred
+    finally:
+        view.close()
+    assert tracker.find("red").found is False  # closed: no more frames
+
+
+def test_scene_file_errors_name_the_ball(tmp_path):
+    import json
+    from runtime.errors import UserError
+    from runtime.vision.simcamera import load_scene
+    path = tmp_path / "scene.json"
+    for balls, message in [([{"position_mm": [1, 2], "color": "red"}], r"balls\[0\].position_mm"),
+                           ([{"position_mm": [1, 2, 3], "color": "pink"}], r"balls\[0\].color"),
+                           ([{"position_mm": [1, 2, 3], "color": "red"}, {"position_mm": [1, 2, 3], "color": "red",
+                                                                          "radius_mm": 0}], r"balls\[1\].radius")]:
+        path.write_text(json.dumps({"balls": balls}))
+        with pytest.raises(UserError, match=message):
+            load_scene(path)
+    path.write_text(json.dumps({"balls": [{"position_mm": [1, 2, 3], "color": [10, 20, 30]}]}))
+    assert load_scene(path)[0].bgr == (10, 20, 30)

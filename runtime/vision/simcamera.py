@@ -7,17 +7,21 @@ arm sees the world move in the next frame. Balls are drawn as discs, far ones fi
 """
 from __future__ import annotations
 
+import json
 import math
 import threading
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable, Sequence
 
 import cv2
 import numpy as np
 
+from ..errors import UserError
 from ..kinematics import Kinematics, default
 from .pinhole import Mount, Pinhole
 
+DEFAULT_SCENE = Path(__file__).with_name("sim_scene.json")
 COLORS_BGR = {"red": (40, 30, 200), "green": (50, 170, 40), "blue": (190, 90, 30), "yellow": (40, 200, 220)}
 
 
@@ -102,3 +106,39 @@ class SimCamera:
 
     def close(self) -> None:
         self._open = False
+
+
+def load_scene(path: str | Path | None = None) -> list[Ball]:
+    """Balls from a scene file (see sim_scene.json); a problem is a UserError naming the file and ball."""
+    path = Path(path) if path is not None else DEFAULT_SCENE
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise UserError("scene file not found", file=str(path)) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UserError(f"cannot read scene file: {exc}", file=str(path)) from None
+    except json.JSONDecodeError as exc:
+        raise UserError(f"not valid JSON: {exc.msg}", file=str(path), line=exc.lineno, col=exc.colno) from None
+    if not isinstance(data, dict) or not isinstance(data.get("balls"), list):
+        raise UserError('expected an object with a "balls" list', file=str(path))
+    balls = []
+    for i, b in enumerate(data["balls"]):
+        where = f"balls[{i}]"
+        if not isinstance(b, dict):
+            raise UserError(f"{where}: expected an object", file=str(path))
+        pos, color, radius = b.get("position_mm"), b.get("color"), b.get("radius_mm", 20.0)
+        if not (isinstance(pos, list) and len(pos) == 3 and all(_finite(v) for v in pos)):
+            raise UserError(f"{where}.position_mm: expected [x, y, z] in mm", file=str(path))
+        named = isinstance(color, str) and color in COLORS_BGR
+        triple = (isinstance(color, list) and len(color) == 3
+                  and all(isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 255 for v in color))
+        if not (named or triple):
+            raise UserError(f"{where}.color: expected one of {', '.join(COLORS_BGR)} or [b, g, r]", file=str(path))
+        if not (_finite(radius) and radius > 0):
+            raise UserError(f"{where}.radius_mm: expected a positive number", file=str(path))
+        balls.append(Ball(tuple(float(v) for v in pos), color if named else tuple(color), float(radius)))
+    return balls
+
+
+def _finite(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)

@@ -33,6 +33,7 @@ from .detector import Detection, Detector
 from .loops import LatestFrame, PeriodicThread, VideoLoop
 from .pinhole import Mount, Pinhole
 
+CONTINUE_S = 0.5  # a follow starting this soon after the last one of the same colour continues it
 YAW_JOINT = 0  # J1
 PITCH_JOINT = 3  # J4
 
@@ -100,8 +101,9 @@ class CentringController:
 
     def reset(self) -> None:
         self.holding = [False, False]
-        self.lost = 0
-        self.centred_run = 0
+        self.lost = 0  # frames in a row without the object
+        self.centred_run = 0  # frames in a row centred
+        self.stuck = 0  # frames in a row off centre with no move possible (joint limits)
 
     def errors_deg(self, detection: Detection, width: int, height: int) -> tuple[float, float]:
         return self.optics.scaled_to(width, height).angles_deg(*detection.center)
@@ -112,7 +114,7 @@ class CentringController:
     def step(self, detection: Detection | None, width: int, height: int, joints_deg) -> Step:
         if detection is None:
             self.lost += 1
-            self.centred_run = 0
+            self.centred_run = self.stuck = 0
             return Step(TrackResult(found=False), None, None)
         self.lost = 0
         error = self.errors_deg(detection, width, height)
@@ -127,9 +129,11 @@ class CentringController:
         cx, cy = detection.center
         result = TrackResult(found=True, x=cx, y=cy, area=float(detection.area), centred=centred)
         if centred:
+            self.stuck = 0
             return Step(result, error, None)
         active = [0.0 if self.holding[a] else math.radians(e) for a, e in enumerate(error)]
         command, at_limit = self._command(active, np.asarray(joints_deg, dtype=np.float64))
+        self.stuck = self.stuck + 1 if command is None else 0
         return Step(result, error, command, at_limit)
 
     def _command(self, error_rad, joints: np.ndarray) -> tuple[np.ndarray | None, bool]:
@@ -160,7 +164,7 @@ class FollowLog:
     errors_deg: list = field(default_factory=list)  # (right, below) per frame the object was seen
     commands: int = 0
     frames: int = 0
-    reason: str = ""  # "centred", "time", "lost", "no frames", "refused: ..."
+    reason: str = ""  # "centred", "time", "lost", "at limit", "no frames", "refused: ..."
 
 
 class CameraTracker:
@@ -178,16 +182,23 @@ class CameraTracker:
         self._stop = threading.Event()
         self._lock = threading.Lock()
         self.log = FollowLog()
+        self._last_color: str | None = None
+        self._closed = False
+        self._last_end = -math.inf
 
     # the video loop: started on first use, runs until close()
     def start(self) -> None:
         with self._lock:
             if self._video is None:
-                self._video = VideoLoop(self.source, 1.0 / self.settings.video_hz).start()
+                self._video = VideoLoop(self.source, 1.0 / self.settings.video_hz)
+                if self._closed:
+                    self._video.slot.close()  # closed for good: finds and follows see no frames
+                else:
+                    self._video.start()
 
     def close(self) -> None:
         with self._lock:
-            video, self._video = self._video, None
+            video, self._video, self._closed = self._video, None, True
         if video is not None:
             video.stop()
         self.source.close()
@@ -240,7 +251,12 @@ class CameraTracker:
         if duration_ms <= 0 and not until_centred:
             raise ValueError("a follow needs a duration, or until_centred")
         self._stop.clear()
-        self.controller.reset()
+        # Back-to-back follows of one colour (the pendant follows in short slices) keep the dead band's
+        # state, so that slicing does not make the arm hunt; anything else starts afresh.
+        continuing = color == self._last_color and time.monotonic() - self._last_end < CONTINUE_S
+        if not continuing:
+            self.controller.reset()
+        self.controller.lost = self.controller.stuck = 0
         self.log = log = FollowLog()
         slot = self.slot
         deadline = time.monotonic() + duration_ms / 1000.0 if duration_ms > 0 else math.inf
@@ -274,6 +290,10 @@ class CameraTracker:
             if until_centred and self.controller.centred_run >= s.settle_frames:
                 log.reason = "centred"
                 return False
+            if self.controller.stuck >= s.lost_frames:
+                log.reason = "at limit"  # seen, not centred, and the joints can go no further
+                state["result"] = _not_centred(step.result)
+                return False
             if step.command is not None:
                 try:
                     self.motion.move_joints(step.command, s.speed)
@@ -289,6 +309,7 @@ class CameraTracker:
             if self._stop.is_set():
                 loop.stop()
         loop.join()
+        self._last_color, self._last_end = color, time.monotonic()
         if loop.error is not None:
             raise loop.error
         if self._stop.is_set() and not log.reason:
@@ -301,3 +322,18 @@ class CameraTracker:
 
 def _not_centred(r: TrackResult) -> TrackResult:
     return TrackResult(r.found, r.x, r.y, r.area, False)
+
+
+def open_tracker(motion: Motion, camera: str | None = None, sim: bool = False, scene: str | None = None,
+                 settings: TrackerSettings = TrackerSettings(), kinematics: Kinematics | None = None
+                 ) -> CameraTracker:
+    """The tracker for `armctl` and the pendant: the simulated camera on the simulated arm (sim=True,
+    balls from `scene` or the bundled sim_scene.json), else the camera `camera` names ("0", a device,
+    a video file, a folder of images; see camera.open_source; default the first USB camera)."""
+    if sim:
+        from .simcamera import SimCamera, load_scene
+        source: Source = SimCamera(motion.joints, load_scene(scene), kinematics=kinematics)
+    else:
+        from .camera import open_source
+        source = open_source(camera or "0")
+    return CameraTracker(source, motion, kinematics=kinematics, settings=settings)
