@@ -112,6 +112,8 @@ class PeriodicThread:
         self._stop.set()
 
     def join(self, timeout: float | None = None) -> bool:
+        if self._thread.ident is None:
+            return True  # never started
         self._thread.join(timeout)
         return not self._thread.is_alive()
 
