@@ -33,6 +33,8 @@ def build_parser() -> ArgumentParser:
     p.add_argument("--step-mm", type=_positive, default=1.0, help="path sampling step along MoveL/MoveC (mm)")
     p.add_argument("--step-deg", type=_positive, default=1.0, help="path sampling step in orientation (deg)")
     p.add_argument("-q", "--quiet", action="store_true", help="print errors only")
+    from .preview.command import add_arguments as add_preview_arguments
+    add_preview_arguments(p, preview_flag=True)
     p.set_defaults(func=run)
     return p
 
@@ -96,6 +98,9 @@ def run(args) -> int:
             print(f"postproc: wrote {output}{mark}: {summary}", file=sys.stderr)
     else:
         print(f"postproc: {summary}; nothing written (fix the errors, or use --allow-invalid)", file=sys.stderr)
+    if args.preview or args.html:  # failures are drawn in red, so preview even an invalid program
+        from .preview.command import preview_conversion
+        preview_conversion(result, html=args.html, serve=args.preview, port=args.port, speed=args.speed)
     return EXIT_INVALID if result.errors else 0
 
 

@@ -33,6 +33,9 @@ def register(sub) -> None:
     p.add_argument("--input", action="append", default=[], metavar="N=V",
                    help="with --sim: preset input signal N (8..15) to V")
     p.add_argument("--json", action="store_true", help="print a final JSON object")
+    p.add_argument("--view", action="store_true", help="show the arm live in a browser tab (needs the host "
+                                                      "install; implies --realtime with --sim)")
+    p.add_argument("--view-port", type=int, default=None, metavar="PORT", help="port of the live view")
     p.add_argument("--max-loops", type=int, default=None, help=argparse.SUPPRESS)  # bounded --loop, for tests
     p.set_defaults(func=run)
 
@@ -72,6 +75,24 @@ class _TraceFile:
             self._fh = None
 
 
+def _open_view(args, model, arm):
+    """The live view lives in the host install (meshcat); the Pi runtime does not need it."""
+    if not args.view:
+        return None
+    try:
+        from postproc.preview import LiveView, PreviewError
+    except ImportError as exc:
+        arm.close()
+        raise UserError(f"--view needs the host install (pip install '.[host]'): {exc}") from None
+    try:
+        view = LiveView(model, port=args.view_port)
+    except PreviewError as exc:
+        arm.close()
+        raise UserError(str(exc)) from None
+    view.follow(arm.gate)
+    return view
+
+
 def run(args) -> int:
     from robot_description import load
 
@@ -88,10 +109,11 @@ def run(args) -> int:
     trace = _TraceFile(args.trace)
     try:
         arm = open_arm(sim=args.sim, bus=1 if args.bus is None else args.bus, address=args.address,
-                       realtime=args.realtime, bus_trace=args.bus_trace, inputs=inputs, model=model)
+                       realtime=args.realtime or args.view, bus_trace=args.bus_trace, inputs=inputs, model=model)
     except (RobotFault, MotionRefused, OSError) as exc:
         trace.close()
         raise UserError(str(exc), exit_code=EXIT_FAULT) from None
+    view = _open_view(args, model, arm)
 
     state = {"interp": None, "signal": None}
 
@@ -122,6 +144,8 @@ def run(args) -> int:
             signal.signal(s, handler)
         trace.close()
         arm.close()
+        if view is not None:
+            view.close()
 
     joints = [round(float(v), 6) for v in arm.gate.joints()]
     summary = {"joints_deg": joints, "gripper_deg": round(float(arm.gate.gripper()), 6),

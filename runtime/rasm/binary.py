@@ -30,7 +30,7 @@ import numpy as np
 
 from robot_description import RobotModel
 
-from ..errors import EXIT_INVALID, UserError
+from ..errors import EXIT_USAGE, UserError
 from . import isa
 from .isa import Cond, ConstKind, GripMode, IOMode, Kind, Op
 
@@ -155,7 +155,7 @@ def load_program(data: bytes | str | Path, model: RobotModel) -> LoadedProgram:
     try:
         return _load(bytes(data), model)
     except _Bad as exc:
-        raise UserError(str(exc), file=where, exit_code=EXIT_INVALID) from None
+        raise UserError(str(exc), file=where, exit_code=EXIT_USAGE) from None
 
 
 class _Bad(Exception):

@@ -1,0 +1,129 @@
+"""`armctl run` as a user runs it: traces that decode to the programmed joints, refusals, stop, loop, view."""
+from __future__ import annotations
+
+import json
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import BIN, ROOT
+
+SAMPLE = ROOT / "samples" / "pick_and_place.rasm"
+
+
+@pytest.fixture(scope="module")
+def binary(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run") / "pick.rbin"
+    r = subprocess.run([str(BIN / "rasm"), "asm", str(SAMPLE), "-o", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+
+
+def test_bus_trace_decodes_to_the_trace_joints(cmd, binary, tmp_path, model):
+    from runtime.motor.trace import commanded_poses, decode_moves
+    trace, bus = tmp_path / "t.jsonl", tmp_path / "b.jsonl"
+    r = cmd("armctl", "run", binary, "--sim", "--trace", trace, "--bus-trace", bus, "--json")
+    assert r.returncode == 0, r.stderr
+    final = json.loads(r.stdout)
+    events = [json.loads(line) for line in trace.read_text().splitlines()]
+    assert events and {"op", "line", "joints_deg", "gripper_deg"} <= set(events[0])
+    assert final["instructions_executed"] > len(events)
+    sent = commanded_poses(decode_moves(bus), model)
+    resolution = 180 / 2200 + 1e-9  # one raw count of the 0-180 servos
+    # every MOVJ ends on a bus command at its joints (within the servo's raw resolution)
+    for ev in events:
+        if ev["op"] == "MOVJ":
+            assert min(np.max(np.abs(np.array(j) - ev["joints_deg"])) for j, _ in sent) <= 270 / 3320 + 1e-9
+    # and no command on the bus is ever outside the joint limits
+    for joints, gripper in sent:
+        assert not model.limit_violations(joints)
+        assert model.gripper.min_deg <= gripper <= model.gripper.max_deg
+    assert np.allclose(final["joints_deg"], events[-1]["joints_deg"], atol=resolution)
+
+
+def test_binary_for_another_robot_is_refused(cmd, model, tmp_path):
+    """Assembled for a robot whose J2 turns the other way: its fingerprint differs, so it must not run."""
+    import shutil
+    from robot_description import load_from
+    from runtime.rasm.assembler import assemble_file
+    data = json.loads((model.urdf_path.parent / "robot.json").read_text())
+    data["joints"][1]["sign"] = -1
+    shutil.copy(model.urdf_path, tmp_path)
+    (tmp_path / "robot.json").write_text(json.dumps(data))
+    other_robot = load_from(tmp_path / "robot.json")
+    other = tmp_path / "other.rbin"
+    other.write_bytes(assemble_file(SAMPLE, other_robot).to_bytes())
+    r = cmd("armctl", "run", other, "--sim")
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "other.rbin" in r.stderr and "re-assemble" in r.stderr
+
+
+def test_missing_file_and_bad_input_flag(cmd, binary, tmp_path):
+    r = cmd("armctl", "run", tmp_path / "nope.rbin", "--sim")
+    assert r.returncode == 2 and "nope.rbin" in r.stderr and "Traceback" not in r.stderr
+    r = cmd("armctl", "run", binary, "--sim", "--input", "eight=1")
+    assert r.returncode == 2 and "--input" in r.stderr
+
+
+def test_loop_repeats(cmd, binary):
+    once = json.loads(cmd("armctl", "run", binary, "--sim", "--json").stdout)
+    thrice = json.loads(cmd("armctl", "run", binary, "--sim", "--json", "--loop", "--max-loops", "3").stdout)
+    assert thrice["loops"] == 3 and thrice["instructions_executed"] == 3 * once["instructions_executed"]
+
+
+def test_missing_bus_is_a_clear_fault(cmd, binary):
+    r = cmd("armctl", "run", binary, "--bus", "97")
+    assert r.returncode == 3 and "/dev/i2c-97" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_sigint_holds_the_pose_and_keeps_the_trace(binary, tmp_path):
+    trace = tmp_path / "t.jsonl"
+    proc = subprocess.Popen([str(BIN / "armctl"), "run", str(binary), "--sim", "--realtime", "--json",
+                             "--trace", str(trace)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(2.5)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=10)
+    assert proc.returncode == 130, err
+    final = json.loads(out)
+    assert final["stopped"] and "holding" in err
+    assert trace.exists()  # the trace of what ran is kept
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_view_serves_the_live_arm_and_leaves_no_server(binary):
+    pytest.importorskip("meshcat")
+    port = _free_port()
+    proc = subprocess.Popen([str(BIN / "armctl"), "run", str(binary), "--sim", "--view", "--view-port", str(port)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            try:
+                with socket.create_connection(("127.0.0.1", port), timeout=0.5):
+                    break
+            except OSError:
+                time.sleep(0.2)
+        else:
+            pytest.fail("the live view never listened")
+        import urllib.request
+        page = urllib.request.urlopen(f"http://127.0.0.1:{port}/static/", timeout=5).read()
+        assert b"<html" in page.lower()
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=15)
+    time.sleep(0.5)
+    with pytest.raises(OSError):
+        socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
