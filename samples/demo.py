@@ -27,13 +27,14 @@ def main() -> None:
     OUT.mkdir(exist_ok=True)
     os.chdir(HERE.parent)
     sample = "samples/robodk/pick_and_place.py"
-    step("Post-process and validate the RoboDK program", "postproc", sample, "-o", "out/job.rasm",
-         "--report", "out/report.json")
+    step("Post-process and validate the RoboDK program, and write the preview", "postproc", sample,
+         "-o", "out/job.rasm", "--report", "out/report.json", "--html", "out/preview.html")
     step("Assemble", "rasm", "asm", "out/job.rasm", "-o", "out/job.rbin")
     step("Run on the simulated arm (byte-level coprocessor model)", "armctl", "run", "out/job.rbin", "--sim",
          "--input", "8=1", "--trace", "out/trace.jsonl", "--bus-trace", "out/bus.jsonl", "--json")
-    step("Forward kinematics of the last pose", "armctl", "fk", "0", "0", "0", "-90", "0")
-    print(f"\ndemo: done; outputs in {OUT}")
+    step("Forward kinematics of the pick pose", "armctl", "fk", "-24.7751", "56.5541", "60.0969", "-26.651", "0")
+    print(f"\ndemo: done. Open {OUT / 'preview.html'} in a browser to watch the arm follow the path;\n"
+          f"the RASM, binary, validation report and traces are in {OUT}")
 
 
 if __name__ == "__main__":
