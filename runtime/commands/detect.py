@@ -26,9 +26,12 @@ def register(sub) -> None:
 def run(args) -> int:
     from dataclasses import replace
 
-    from ..vision import colors
-    from ..vision.camera import check_image_suffix, encode_image, read_image
-    from ..vision.detector import Detector, annotate
+    try:
+        from ..vision import colors
+        from ..vision.camera import check_image_suffix, encode_image, read_image
+        from ..vision.detector import Detector, annotate
+    except ImportError as exc:
+        raise UserError(f"armctl detect needs OpenCV ({exc.name} is missing): pip install 'rasm-arm[pi]'") from None
 
     table = colors.load(args.colors)
     if args.process_width is not None:
