@@ -172,3 +172,17 @@ def test_colour_file_syntax_error_has_a_line(tmp_path):
     assert info.value.line == 3 and str(path) in str(info.value)
     with pytest.raises(UserError, match="not found"):
         colors.load(tmp_path / "missing.json")
+
+
+def test_one_blur_and_one_hsv_conversion_serve_every_colour(detector, monkeypatch):
+    import cv2
+    calls = {"GaussianBlur": 0, "cvtColor": 0}
+    for name in calls:
+        real = getattr(cv2, name)
+
+        def counting(*a, _real=real, _name=name, **k):
+            calls[_name] += 1
+            return _real(*a, **k)
+        monkeypatch.setattr(cv2, name, counting)
+    found = detector.detect(scenes.make_scene(np.random.default_rng(4)).frame)
+    assert len(found) == 3 and calls == {"GaussianBlur": 1, "cvtColor": 1}
