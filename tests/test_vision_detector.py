@@ -176,6 +176,7 @@ def test_colour_file_syntax_error_has_a_line(tmp_path):
 
 def test_one_blur_and_one_hsv_conversion_serve_every_colour(detector, monkeypatch):
     import cv2
+    frame = scenes.make_scene(np.random.default_rng(4)).frame
     calls = {"GaussianBlur": 0, "cvtColor": 0}
     for name in calls:
         real = getattr(cv2, name)
@@ -184,5 +185,5 @@ def test_one_blur_and_one_hsv_conversion_serve_every_colour(detector, monkeypatc
             calls[_name] += 1
             return _real(*a, **k)
         monkeypatch.setattr(cv2, name, counting)
-    found = detector.detect(scenes.make_scene(np.random.default_rng(4)).frame)
+    found = detector.detect(frame)
     assert len(found) == 3 and calls == {"GaussianBlur": 1, "cvtColor": 1}
