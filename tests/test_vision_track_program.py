@@ -52,3 +52,24 @@ def test_track_follow_centres_the_object_and_fills_the_variables(model, kin, col
 def test_track_find_without_the_object(model):
     result, arm, _ = _run(model, "red", balls=[])
     assert result.halted and result.variables["part"] == 0 and len(arm.moves) == 1
+
+
+def test_follow_through_the_motion_gate_and_the_simulated_board(kin):
+    """The tracker on the runtime's own stack: motion gate, planner, motor module, coprocessor simulator."""
+    from runtime.arm import open_arm
+    from runtime.robot import Speed
+
+    arm = open_arm(sim=True, realtime=True)
+    try:
+        arm.gate.move_joints(START, Speed(joint_deg_s=180.0, joint_accel_deg_s2=900.0))
+        cam = SimCamera(arm.gate.joints, load_scene())
+        settings = TrackerSettings(video_hz=60.0, control_hz=30.0)
+        with CameraTracker(cam, arm.gate, settings=settings) as tracker:
+            result = tracker.follow("red", 5000, until_centred=True)
+        assert result.centred and tracker.log.reason == "centred", tracker.log
+        red = next(b for b in cam.balls if b.color == "red")
+        assert optical_axis_error_deg(kin, arm.gate.joints(), red) < 1.5
+        servo_joints, _ = arm.driver.read_joints()  # what the board's servos report
+        assert np.allclose(servo_joints, arm.gate.joints(), atol=0.5)
+    finally:
+        arm.close()
