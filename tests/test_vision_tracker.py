@@ -293,3 +293,28 @@ def test_scene_file_errors_name_the_ball(tmp_path):
             load_scene(path)
     path.write_text(json.dumps({"balls": [{"position_mm": [1, 2, 3], "color": [10, 20, 30]}]}))
     assert load_scene(path)[0].bgr == (10, 20, 30)
+
+
+def test_a_failing_camera_is_reported_not_hidden(model):
+    from runtime.vision.camera import CameraError
+
+    class Unplugged:
+        def __init__(self):
+            self.reads = 0
+
+        def read(self):
+            self.reads += 1
+            if self.reads > 3:
+                raise CameraError("camera /dev/video0 stopped delivering frames")
+            return np.full((480, 640, 3), 128, np.uint8)
+
+        def close(self):
+            pass
+
+    arm = InstantArm(model)
+    with CameraTracker(Unplugged(), arm, settings=FAST) as tracker:
+        with pytest.raises(CameraError, match="stopped delivering"):
+            tracker.follow("red", 2000, until_centred=True)
+        with pytest.raises(CameraError):
+            tracker.find("red")
+    assert not arm.moves

@@ -187,7 +187,8 @@ class CameraTracker:
         self._last_end = -math.inf
 
     # the video loop: started on first use, runs until close()
-    def start(self) -> None:
+    def start(self) -> LatestFrame:
+        """Start the video loop if it is not running; returns its newest-frame slot."""
         with self._lock:
             if self._video is None:
                 self._video = VideoLoop(self.source, 1.0 / self.settings.video_hz)
@@ -195,6 +196,7 @@ class CameraTracker:
                     self._video.slot.close()  # closed for good: finds and follows see no frames
                 else:
                     self._video.start()
+            return self._video.slot
 
     def close(self) -> None:
         with self._lock:
@@ -211,8 +213,7 @@ class CameraTracker:
 
     @property
     def slot(self) -> LatestFrame:
-        self.start()
-        return self._video.slot
+        return self.start()
 
     def stop(self) -> None:
         """End a follow in progress (from another thread); follow raises Stopped."""
@@ -223,9 +224,15 @@ class CameraTracker:
 
     def _fresh_frame(self, newer_than: int):
         frame = self.slot.latest(newer_than, timeout=self.settings.frame_timeout_s)
-        if frame is None and self._video is not None and self._video.error is not None:
-            raise self._video.error
+        if frame is None:
+            self._raise_camera_error()
         return frame
+
+    def _raise_camera_error(self) -> None:
+        """A source that failed (rather than ended) is the program's problem: say what happened."""
+        video = self._video
+        if video is not None and video.error is not None:
+            raise video.error
 
     # VisionPort
     def find(self, color: str) -> TrackResult:
@@ -314,6 +321,8 @@ class CameraTracker:
             raise loop.error
         if self._stop.is_set() and not log.reason:
             raise Stopped("tracking stopped")
+        if log.reason == "no frames":
+            self._raise_camera_error()
         result = state["result"]
         if log.reason == "time" and until_centred:
             result = _not_centred(result) if self.controller.centred_run < s.settle_frames else result
