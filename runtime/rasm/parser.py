@@ -10,6 +10,7 @@ from functools import lru_cache
 from importlib import resources
 
 from lark import Lark, Token, Transformer, UnexpectedInput
+from lark.exceptions import VisitError
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,14 @@ class ParsedSource:
     problems: list[SyntaxProblem] = field(default_factory=list)
 
 
+class _TooLarge(Exception):
+    """A number or @pc whose digits no float or int conversion takes (hundreds of digits)."""
+
+    def __init__(self, token: Token):
+        super().__init__(str(token))
+        self.token = token
+
+
 class _ToObjects(Transformer):
     def start(self, items):
         label = next((i for i in items if isinstance(i, Token)), None)
@@ -94,7 +103,10 @@ class _ToObjects(Transformer):
     def number(self, items):
         t = items[0]
         text = str(t)
-        value = float(int(text, 16)) if "x" in text.lower() else float(text)
+        try:
+            value = float(int(text, 16)) if "x" in text.lower() else float(text)
+        except (OverflowError, ValueError):
+            raise _TooLarge(t) from None
         return Word("number", text, t.column, value)
 
     def target(self, items):
@@ -103,7 +115,10 @@ class _ToObjects(Transformer):
 
     def pc(self, items):
         t = items[0]
-        return Word("pc", str(t), t.column, int(str(t)[1:]))
+        try:
+            return Word("pc", str(t), t.column, int(str(t)[1:]))
+        except ValueError:  # more digits than int() converts
+            raise _TooLarge(t) from None
 
     def keep(self, items):
         return Word("keep", "*", items[0].column)
@@ -130,7 +145,14 @@ def parse_line(number: int, text: str) -> Line | SyntaxProblem:
         tree = _lark().parse(text)
     except UnexpectedInput as exc:
         return SyntaxProblem(number, exc.column if exc.column and exc.column > 0 else 1, _describe(exc, text))
-    label, statement = _TRANSFORMER.transform(tree)
+    try:
+        label, statement = _TRANSFORMER.transform(tree)
+    except VisitError as exc:
+        if not isinstance(exc.orig_exc, _TooLarge):
+            raise
+        token = exc.orig_exc.token
+        shown = str(token) if len(token) <= 40 else str(token)[:37] + "..."
+        return SyntaxProblem(number, token.column, f"number too large: '{shown}'")
     return Line(number, text, None if label is None else str(label), 0 if label is None else label.column, statement)
 
 
