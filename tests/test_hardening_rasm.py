@@ -54,6 +54,11 @@ REGRESSIONS = [
     ("MOV x, 0x" + "F" * 300, "number too large"),
     # @pc with more digits than int() converts: ValueError from the Transformer
     ("B @" + "9" * 5000, "number too large"),
+    # 1e400 is inf as a float: assembled into the number pool, then refused by the loader as corrupt
+    ("MOV x, 1e400", "numbers must be finite"),
+    ("WAIT 1e400", "numbers must be finite"),
+    ("IO WAIT IN0, 1, 1e400", "numbers must be finite"),
+    ("TRACK FOLLOW red, v, -1e400", "numbers must be finite"),
 ]
 
 

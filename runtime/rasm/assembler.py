@@ -209,6 +209,9 @@ class _Assembler:
 
     def value(self, word: Word, line: int):
         if word.kind == "number":
+            if not math.isfinite(word.value):  # 1e400 parses as inf, which the loader would refuse
+                self.error(line, word.col, f"numbers must be finite, found '{word.text}'")
+                return None
             return ("num", word.value)
         if word.kind == "name":
             slot = self.variable(word, line)
