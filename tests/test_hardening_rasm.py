@@ -59,6 +59,11 @@ REGRESSIONS = [
     ("WAIT 1e400", "numbers must be finite"),
     ("IO WAIT IN0, 1, 1e400", "numbers must be finite"),
     ("TRACK FOLLOW red, v, -1e400", "numbers must be finite"),
+    # speeds are stored as float32: 1e-50 became 0 and 1e39 inf, which the loader refused as corrupt
+    ("SPEED 1e-50, *, *, *", "a speed must be a positive number"),
+    ("SPEED *, *, *, 1e39", "a speed must be a positive number"),
+    # a target value beyond float32 became inf when stored (numpy warned on stderr, then IK said "not finite")
+    ("MOVL P(1e39, 0, 0, 0, 0)", "target values must be finite"),
 ]
 
 

@@ -20,6 +20,9 @@ from .isa import Cond, ConstKind, GripMode, IOMode, Kind, Op
 from .parser import Line, Operand, Statement, Word, parse
 
 
+FLOAT32_MAX = 3.4028234663852886e38  # targets and speeds are stored as float32
+
+
 @dataclass(frozen=True)
 class Diagnostic:
     severity: str  # "error" or "warning"
@@ -241,7 +244,7 @@ class _Assembler:
             what = "five joint angles" if kind is ConstKind.JOINTS else "x, y, z, pitch and roll"
             self.error(line, word.col, f"{letter}(...) takes {what}, found {len(values)} numbers")
             return None
-        if not all(math.isfinite(v) for v in values):
+        if not all(abs(v) <= FLOAT32_MAX for v in values):  # stored as float32: 1e39 would be inf
             self.error(line, word.col, "target values must be finite")
             return None
         const = Constant(kind, tuple(round_f32(v) for v in values))
@@ -388,8 +391,8 @@ class _Assembler:
                 return None
             if w.kind == "keep":
                 values.append(math.nan)
-            elif w.kind == "number" and math.isfinite(w.value) and w.value > 0:
-                values.append(round_f32(w.value))
+            elif w.kind == "number" and 0 < w.value <= FLOAT32_MAX and round_f32(w.value) > 0:
+                values.append(round_f32(w.value))  # stored as float32: 1e-50 would be 0, 1e39 inf
             else:
                 self.error(ln, w.col, f"a speed must be a positive number or *, found '{w.text}'")
                 return None
