@@ -64,6 +64,8 @@ REGRESSIONS = [
     ("SPEED *, *, *, 1e39", "a speed must be a positive number"),
     # a target value beyond float32 became inf when stored (numpy warned on stderr, then IK said "not finite")
     ("MOVL P(1e39, 0, 0, 0, 0)", "target values must be finite"),
+    # .line near 2**32: the next instruction's line did not fit the debug map (struct.error from encode)
+    (".line 4294967295\nHALT\nHALT", "is beyond 4294967295"),
 ]
 
 

@@ -137,6 +137,9 @@ class _Assembler:
 
     # ------------------------------------------------------------ pass 1
     def emit(self, p: _Pending) -> None:
+        if p.line + self.line_offset > 0xFFFFFFFF:  # the debug map holds u32 line numbers
+            self.error(p.line, p.col, f"line number {p.line + self.line_offset} (counted from .line) "
+                                      "is beyond 4294967295")
         p.line += self.line_offset
         for label in self.pending_labels:
             label.pc = len(self.code)
