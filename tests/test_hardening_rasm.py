@@ -75,3 +75,11 @@ def test_regressions_are_errors_with_a_line(source, message, model, kin):
         assemble(source, model, kin, filename="t.rasm")
     first = str(info.value).splitlines()[0]
     assert FIRST_LINE.match(first) and message in first, first
+
+
+def test_a_byte_order_mark_is_not_a_syntax_error(tmp_path, model, kin):
+    # Notepad writes UTF-8 with a BOM: it was read as part of the first line ("unexpected '\ufeffHALT'")
+    from runtime.rasm.assembler import assemble_file
+    path = tmp_path / "bom.rasm"
+    path.write_bytes(b"\xef\xbb\xbfMOVJ J(0, 0, 0, -90, 0)\nHALT\n")
+    assert len(assemble_file(path, model, kin).program.code) == 2

@@ -815,7 +815,7 @@ def _warnings(asm: _Assembler, code, used_targets: set[str]) -> None:
 
 def assemble_file(path: str | Path, model: RobotModel, kinematics=None) -> Assembly:
     try:
-        source = Path(path).read_text(encoding="utf-8")
+        source = Path(path).read_text(encoding="utf-8-sig")  # editors on Windows may write a BOM
     except UnicodeDecodeError:
         raise UserError("not a text file (expected UTF-8 RASM source)", file=str(path)) from None
     except OSError as exc:
