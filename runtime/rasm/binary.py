@@ -182,6 +182,8 @@ def _load(data: bytes, model: RobotModel) -> LoadedProgram:
         raise _Bad("checksum mismatch: the file is corrupt")
     if flags & ~(FLAG_DEBUG | FLAG_WIDE_LINES) or (d > 0) != bool(flags & FLAG_DEBUG):
         raise _Bad(f"corrupt: bad flags {flags:#x}")
+    if v > isa.MAX_U16 + 1:  # slots are u16; no bytes back this count, so it must be bounded here
+        raise _Bad(f"corrupt: {v} variables, the format holds {isa.MAX_U16 + 1}")
     if fingerprint != model.fingerprint:
         raise _Bad(f"assembled for robot {fingerprint.hex()}, this robot is {model.name} {model.fingerprint.hex()}: "
                    "re-assemble the program for this robot")
