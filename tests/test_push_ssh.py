@@ -177,6 +177,12 @@ def test_push_and_run_in_the_simulator(sshd, job, known, tmp_path):
     assert len(moves) > 10
     grips = {round(m.gripper_deg) for m in moves}
     assert {30, 135} <= grips  # the program opens and closes the gripper
+    # the decoded joints pass through the program's pose targets (samples/pick_and_place.rasm)
+    from runtime.kinematics import default
+    import numpy as np
+    tool = default().positions_batch(np.array([m.joints_deg for m in moves]))
+    for target in ((150, 0, 80), (150, 0, 30), (0, 150, 80), (0, 150, 30)):
+        assert np.min(np.linalg.norm(tool - target, axis=1)) < 1.0, target
 
 
 def test_run_errors_come_back_with_their_exit_code(sshd, job, known, tmp_path):
