@@ -127,6 +127,9 @@ class Interpreter:
         with self._stop_lock:
             self._stop[0] = True
         self.motion.stop()
+        stop_vision = getattr(self.vision, "stop", None)
+        if stop_vision is not None:  # a follow that holds still would otherwise run to its time limit
+            stop_vision()
 
     def run(self) -> RunResult:
         self.memory[:] = self._initial

@@ -127,3 +127,25 @@ def test_view_serves_the_live_arm_and_leaves_no_server(binary):
     time.sleep(0.5)
     with pytest.raises(OSError):
         socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+
+
+def test_track_sample_runs_with_the_simulated_wrist_camera(cmd, tmp_path):
+    pytest.importorskip("cv2")
+    out, trace = tmp_path / "track.rbin", tmp_path / "t.jsonl"
+    assert cmd("rasm", "asm", ROOT / "samples" / "track.rasm", "-o", out).returncode == 0
+    r = cmd("armctl", "run", out, "--sim", "--json", "--trace", trace)
+    assert r.returncode == 0, r.stderr
+    events = [json.loads(line) for line in trace.read_text().splitlines()]
+    look, track = events[0], next(e for e in events if e["op"] == "TRACK")
+    assert track["joints_deg"] != look["joints_deg"]  # the arm turned toward the red ball
+
+
+def test_written_files_respect_the_umask(tmp_path):
+    import os
+    from runtime.cliutil import write_atomic
+    old = os.umask(0o027)
+    try:
+        write_atomic(tmp_path / "f.txt", "x")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "f.txt").stat().st_mode & 0o777 == 0o640

@@ -32,6 +32,9 @@ def register(sub) -> None:
     p.add_argument("--bus-trace", metavar="FILE", help="write one JSON line per I2C transaction")
     p.add_argument("--input", action="append", default=[], metavar="N=V",
                    help="with --sim: preset input signal N (8..15) to V")
+    p.add_argument("--camera", metavar="SOURCE", default=None,
+                   help="camera for TRACK: a USB camera number, a device, a video file or a folder of images "
+                        "(default: the first USB camera; with --sim, the simulated wrist camera)")
     p.add_argument("--json", action="store_true", help="print a final JSON object")
     p.add_argument("--view", action="store_true", help="show the arm live in a browser tab (needs the host "
                                                       "install; implies --realtime with --sim)")
@@ -75,6 +78,37 @@ class _TraceFile:
             self._fh = None
 
 
+class _LazyVision:
+    """The camera opens at the first TRACK: a program without one runs where OpenCV is not installed."""
+
+    def __init__(self, arm, camera: str | None, sim: bool):
+        self.arm, self.camera, self.sim = arm, camera, sim
+        self._tracker = None
+
+    def _get(self):
+        if self._tracker is None:
+            try:
+                from ..vision.tracker import open_tracker
+            except ImportError as exc:
+                raise UserError(f"TRACK needs the camera support (pip install '.[pi]'): {exc}") from None
+            self._tracker = open_tracker(self.arm.gate, camera=self.camera, sim=self.sim, kinematics=self.arm.kin)
+        return self._tracker
+
+    def find(self, color):
+        return self._get().find(color)
+
+    def follow(self, color, duration_ms, until_centred):
+        return self._get().follow(color, duration_ms, until_centred)
+
+    def stop(self):
+        if self._tracker is not None:
+            self._tracker.stop()
+
+    def close(self):
+        if self._tracker is not None:
+            self._tracker.close()
+
+
 def _open_view(args, model, arm):
     """The live view lives in the host install (meshcat); the Pi runtime does not need it."""
     if not args.view:
@@ -114,6 +148,7 @@ def run(args) -> int:
         trace.close()
         raise UserError(str(exc), exit_code=EXIT_FAULT) from None
     view = _open_view(args, model, arm)
+    vision = _LazyVision(arm, args.camera, args.sim and args.camera is None)
 
     state = {"interp": None, "signal": None}
 
@@ -127,7 +162,7 @@ def run(args) -> int:
     executed, loops, stopped, error = 0, 0, False, None
     try:
         while True:
-            interp = Interpreter(program, arm.gate, io=arm.io, on_event=trace.write)
+            interp = Interpreter(program, arm.gate, io=arm.io, vision=vision, on_event=trace.write)
             state["interp"] = interp
             if state["signal"] is not None:
                 interp.request_stop()
@@ -143,6 +178,7 @@ def run(args) -> int:
         for s, handler in previous.items():
             signal.signal(s, handler)
         trace.close()
+        vision.close()
         arm.close()
         if view is not None:
             view.close()
