@@ -135,9 +135,13 @@ class VirtualClock(Clock):
     def sleep(self, seconds: float) -> bool:
         if self._wake.is_set():
             return False
+        self.advance(seconds)
+        return True
+
+    def advance(self, seconds: float) -> None:
+        """Let time pass even while interrupted (the bus's own delays still take their time)."""
         with self._lock:
             self._t += max(0.0, seconds)
-        return True
 
 
 # Digital signals of the kit, as RASM's IO and RoboDK's setDO/waitDI address them.

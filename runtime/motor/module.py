@@ -286,8 +286,7 @@ class MotorModule:
     def _pause(self, seconds: float) -> None:
         """The board's timing must hold even while a stop is being requested: this wait is not interrupted."""
         if isinstance(self.clock, VirtualClock):
-            if not self.clock.sleep(seconds):
-                _advance_virtual(self.clock, seconds)
+            self.clock.advance(seconds)
         else:
             _wall_sleep(seconds)
 
@@ -295,9 +294,3 @@ class MotorModule:
 def _wall_sleep(seconds: float) -> None:
     import time
     time.sleep(seconds)
-
-
-def _advance_virtual(clock: VirtualClock, seconds: float) -> None:
-    # VirtualClock.sleep refuses to advance while interrupted; the bus's own delays still pass.
-    with clock._lock:
-        clock._t += max(0.0, seconds)
