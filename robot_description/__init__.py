@@ -58,11 +58,14 @@ class Servo:
     raw_at_max: int
 
     def to_raw(self, servo_deg: float) -> int:
-        """Raw position for an angle, truncated toward the low-angle end as the kit's library does."""
+        """Raw position for an angle, truncated toward the low raw end as the kit's library does
+        (for inverted servos it computes 900 + (180 - a) * 2200 / 180)."""
         if not (self.min_deg <= servo_deg <= self.max_deg):
             raise ValueError(f"servo {self.id}: {servo_deg:.2f} deg outside {self.min_deg:g}..{self.max_deg:g}")
-        span = self.raw_at_max - self.raw_at_min
-        return self.raw_at_min + int(span * (servo_deg - self.min_deg) / (self.max_deg - self.min_deg))
+        width = self.max_deg - self.min_deg
+        if self.raw_at_max >= self.raw_at_min:
+            return self.raw_at_min + int((self.raw_at_max - self.raw_at_min) * (servo_deg - self.min_deg) / width)
+        return self.raw_at_max + int((self.raw_at_min - self.raw_at_max) * (self.max_deg - servo_deg) / width)
 
     def from_raw(self, raw: int) -> float:
         span = self.raw_at_max - self.raw_at_min

@@ -56,9 +56,7 @@ def test_coordinated_move_is_time_then_positions(rig):
     assert (op2, reg2, len(pos_bytes)) == ("write_block", 0x1D, 12)
     sent = [(pos_bytes[i] << 8) | pos_bytes[i + 1] for i in range(0, 12, 2)]
     kit = [kit_raw(i + 1, a) for i, a in enumerate(servo_angles(joints, gripper))]
-    # the description truncates inverted servos toward the low angle, the kit's library toward the low raw
-    assert all(abs(s - k) <= 1 for s, k in zip(sent, kit)), (sent, kit)
-    assert sent[0] == kit[0] and sent[4] == kit[4] and sent[5] == kit[5]
+    assert sent == kit  # the same integer truncation as the kit's own library, inverted servos included
 
 
 def test_servos_ramp_linearly_over_the_duration(rig):

@@ -33,6 +33,16 @@ def test_calibration_maps_home_to_servos_straight_up(model):
         model.servo(1).to_raw(181)
 
 
+def test_raw_positions_truncate_as_the_kits_library():
+    from robot_description import load
+    model = load()
+    for a in [0, 0.5, 1, 13.7, 45, 89.99, 90, 133.3, 179.9, 180]:
+        assert model.servo(1).to_raw(a) == int(900 + a * 2200 / 180)
+        assert model.servo(3).to_raw(a) == int(900 + (180 - a) * 2200 / 180)
+    for a in [0, 1, 100.1, 270]:
+        assert model.servo(5).to_raw(a) == int(380 + a * 3320 / 270)
+
+
 def test_fingerprint_is_stable_and_changes_with_calibration(model, tmp_path):
     assert len(model.fingerprint) == 8
     src = model.urdf_path.parent
