@@ -1,7 +1,6 @@
 """`armctl pendant [--sim | --bus N] [--host H] [--port P] [--token T] [--data-dir D]`: the web teach pendant."""
 from __future__ import annotations
 
-import ipaddress
 import os
 import secrets
 import signal
@@ -34,12 +33,9 @@ def register(sub) -> None:
 
 
 def _is_loopback(host: str) -> bool:
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
+    """Only the default address (and its other names) goes without a token: any other one, even
+    another 127.x address, may be reachable by others through forwarding or containers."""
+    return host in ("127.0.0.1", "localhost", "::1")
 
 
 def _loopback_hosts(host: str, port: int) -> set[str]:

@@ -1,0 +1,268 @@
+"""The pendant in a real headless Chromium against `armctl pendant --sim` started as a user would."""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+BIN = Path(sys.executable).parent
+
+CHROMIUM = "/usr/bin/chromium"
+if not Path(CHROMIUM).exists() and not os.environ.get("CI"):
+    pytest.skip("Debian's chromium is not installed", allow_module_level=True)
+
+from playwright.sync_api import sync_playwright  # noqa: E402
+
+pytestmark = pytest.mark.browser
+
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+ARTIFACTS = Path(os.environ.get("ARTIFACT_DIR", ROOT / "build" / "test-artifacts"))
+EXTENDED = [45.0, 45.0, -90.0]  # J2..J4: the tool 213 mm from the base axis
+
+
+def free_port(host: str) -> int:
+    with socket.socket() as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
+class Pendant:
+    """`armctl pendant --sim` in a subprocess; the test talks to it over HTTP like a script would."""
+
+    def __init__(self, data_dir: Path, host: str = "127.0.0.1", token: str | None = None):
+        self.host, self.port, self.token = host, free_port(host), token
+        argv = [str(BIN / "armctl"), "pendant", "--sim", "--host", host, "--port", str(self.port),
+                "--data-dir", str(data_dir)] + (["--token", token] if token else [])
+        self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+        self.banner = self.proc.stdout.readline()
+        assert "pendant:" in self.banner, self.banner + self.proc.stdout.read()
+        self.base = f"http://{host}:{self.port}"
+        for _ in range(100):
+            try:
+                self.state()
+                break
+            except urllib.error.HTTPError:
+                break  # it answers (refusing a request without the token)
+            except (urllib.error.URLError, ConnectionError):
+                time.sleep(0.05)
+
+    def request(self, path: str, body: dict | None = None, token: bool = True):
+        req = urllib.request.Request(self.base + path, data=None if body is None else json.dumps(body).encode(),
+                                     headers={"Content-Type": "application/json"})
+        if token and self.token:
+            req.add_header("Authorization", f"Bearer {self.token}")
+        with urllib.request.urlopen(req, timeout=5) as r:
+            return json.loads(r.read())
+
+    def state(self) -> dict:
+        return self.request("/api/state")
+
+    def wait(self, predicate, timeout: float = 10.0, what: str = "") -> dict:
+        end = time.monotonic() + timeout
+        while True:
+            s = self.state()
+            if predicate(s):
+                return s
+            assert time.monotonic() < end, f"timed out waiting for {what}: {s['state']} {s['reason']}"
+            time.sleep(0.02)
+
+    def close(self) -> None:
+        self.proc.terminate()
+        try:
+            self.proc.wait(5)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+
+
+@pytest.fixture(scope="module")
+def data_dir():
+    d = Path(tempfile.mkdtemp(prefix="pendant-data-"))
+    yield d
+    shutil.rmtree(d, ignore_errors=True)
+
+
+@pytest.fixture(scope="module")
+def pendant(data_dir):
+    p = Pendant(data_dir)
+    yield p
+    p.close()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with sync_playwright() as pw, tempfile.TemporaryDirectory(prefix="chromium-profile-") as profile:
+        context = pw.chromium.launch_persistent_context(profile, executable_path=CHROMIUM, headless=True,
+                                                        args=ARGS, viewport={"width": 1400, "height": 900})
+        yield context
+        context.close()
+
+
+@pytest.fixture
+def page(browser, pendant):
+    page = browser.new_page()
+    page.goto(pendant.base + "/")
+    page.wait_for_selector("[data-testid=slider-0]")
+    page.wait_for_function("document.querySelector('[data-testid=state]').textContent === 'idle'")
+    yield page
+    if not page.is_closed():
+        page.close()
+
+
+def set_number(page, axis: int, value: float) -> None:
+    box = page.locator(f"[data-testid=number-{axis}]")
+    box.fill(str(value))
+    box.press("Enter")
+
+
+def still(pendant, seconds: float = 0.15) -> bool:
+    """The simulated servos stand still (after the hold command's own 20 ms ramp)."""
+    time.sleep(0.05)
+    a = pendant.state()["board_joints"]
+    time.sleep(seconds)
+    return pendant.state()["board_joints"] == a
+
+
+def test_slider_moves_the_simulated_joint_and_the_readout_follows(page, pendant):
+    page.locator("[data-testid=slider-0]").fill("30")
+    s = pendant.wait(lambda s: s["state"] == "idle" and abs(s["board_joints"][0] - 30) < 0.2, what="J1 at 30")
+    page.wait_for_function("document.querySelector('[data-testid=readout-joints]').textContent.startsWith('30.0')")
+    tool = page.locator("[data-testid=readout-tool]").text_content().split()
+    assert np.allclose([float(v) for v in tool], s["tool_mm"], atol=0.06)
+    page.locator("[data-testid=slider-0]").fill("0")
+    pendant.wait(lambda s: s["state"] == "idle" and abs(s["joints"][0]) < 1e-6, what="J1 back at 0")
+
+
+def test_three_recorded_targets_save_as_a_program_that_assembles(page, pendant, data_dir, cmd, tmp_path):
+    for j1 in (10, 20, 30):
+        set_number(page, 0, j1)
+        pendant.wait(lambda s: s["state"] == "idle" and abs(s["joints"][0] - j1) < 1e-6, what=f"J1 at {j1}")
+        page.click("[data-testid=record]")
+        page.wait_for_function(f"document.querySelectorAll('[data-testid=targets] li').length >= {j1 // 10}")
+    page.fill("#program-name", "taught3")
+    page.click("[data-testid=save]")
+    page.wait_for_function("document.querySelector('[data-testid=save-result]').textContent.includes('assembled')")
+    source = data_dir / "programs" / "taught3.rasm"
+    assert source.read_text().count("MOVJ") == 3
+    out = tmp_path / "again.rbin"
+    r = cmd("rasm", "asm", source, "-o", out)
+    assert r.returncode == 0, r.stderr
+    assert out.read_bytes() == (data_dir / "programs" / "taught3.rbin").read_bytes()
+    names = [t["name"] for t in pendant.request("/api/targets")["targets"]]
+    assert names == ["p1", "p2", "p3"], "the list is kept on disk for the next start"
+    assert [t["name"] for t in json.loads((data_dir / "targets.json").read_text())["targets"]] == names
+
+
+def test_loading_a_binary_and_confirming_runs_it_and_stop_halts_it(page, pendant, cmd, tmp_path):
+    src = tmp_path / "wave.rasm"
+    src.write_text("SPEED 90, 400, 100, 400\nLOOP\n  MOVJ J(-60, 20, 20, -90, 0)\n  MOVJ J(60, 20, 20, -90, 0)\nENDLOOP\n")
+    assert cmd("rasm", "asm", src, "-o", tmp_path / "wave.rbin").returncode == 0
+    page.set_input_files("[data-testid=program-file]", str(tmp_path / "wave.rbin"))
+    page.wait_for_selector("[data-testid=confirm][open]")
+    assert pendant.state()["state"] == "idle", "nothing runs before the operator confirms"
+    page.click("[data-testid=confirm-ok]")
+    pendant.wait(lambda s: s["state"] == "running" and s["mode"] == "automatic", what="running")
+    page.wait_for_selector("#auto-banner:not([hidden])")
+    assert page.locator("[data-testid=slider-1]").is_disabled(), "manual input is disabled in automatic mode"
+    time.sleep(0.5)
+    assert not still(pendant, 0.1), "the program moves the arm"
+    t0 = time.monotonic()
+    page.click("[data-testid=stop]")
+    s = pendant.wait(lambda s: s["state"] == "idle", what="stopped")
+    assert s["reason"] == "Stop pressed" and s["last_servo_command_t"] - t0 < 0.3
+    assert still(pendant)
+    page.wait_for_selector("#auto-banner[hidden]", state="attached")
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+
+
+def test_held_jog_moves_and_a_released_one_stops(page, pendant):
+    button = page.locator("[data-testid=jog-0-plus]")
+    before = pendant.state()["board_joints"][0]
+    button.hover()
+    page.mouse.down()
+    pendant.wait(lambda s: s["state"] == "jogging", what="jogging")
+    time.sleep(0.5)
+    assert pendant.state()["board_joints"][0] > before + 10, "the arm moves while the button is held"
+    assert pendant.state()["state"] == "jogging", "the held button keeps the jog alive past the watchdog"
+    t0 = time.monotonic()
+    page.mouse.up()
+    s = pendant.wait(lambda s: s["state"] == "idle", what="released")
+    assert s["reason"] == "jog released" and s["last_servo_command_t"] - t0 < 0.2
+    assert still(pendant)
+
+
+def test_closing_the_page_during_a_jog_stops_the_arm_in_time(page, pendant):
+    page.locator("[data-testid=jog-0-minus]").hover()
+    page.mouse.down()
+    pendant.wait(lambda s: s["state"] == "jogging", what="jogging")
+    time.sleep(0.3)
+    t0 = time.monotonic()
+    page.close()
+    s = pendant.wait(lambda s: s["state"] == "idle", timeout=2.0, what="held after close")
+    limits = pendant.request("/api/limits")
+    assert s["last_servo_command_t"] - t0 < (limits["watchdog_ms"] + limits["period_ms"]) / 1000.0
+    assert still(pendant)
+
+
+def test_slider_jump_of_180_degrees_runs_at_the_reduced_speed(page, pendant, kin, model):
+    for axis, value in zip((1, 2, 3), EXTENDED):
+        set_number(page, axis, value)
+        pendant.wait(lambda s: s["state"] == "idle" and abs(s["joints"][axis] - value) < 1e-6, what="extended")
+    page.locator("[data-testid=slider-0]").fill("-90")
+    pendant.wait(lambda s: s["state"] == "idle" and abs(s["joints"][0] + 90) < 1e-6, what="J1 at -90")
+    page.locator("[data-testid=slider-0]").fill("90")
+    samples = []
+    t0 = time.monotonic()
+    while True:
+        s = pendant.state()
+        samples.append((time.monotonic(), s["board_joints"]))
+        if s["state"] == "idle" and abs(s["joints"][0] - 90) < 1e-6:
+            break
+        assert time.monotonic() - t0 < 10
+        time.sleep(0.03)
+    took = time.monotonic() - t0
+    radius = float(np.hypot(*kin.fk([0.0, *EXTENDED, 0.0])[:2, 3]))
+    cap = model.manual_tool_speed_mm_s
+    assert took >= 0.95 * np.pi * radius / cap, "180 degrees at the tool's reduced speed takes this long"
+    times = np.array([t for t, _ in samples])
+    tool = kin.positions_batch(np.array([q for _, q in samples]))
+    # speed over windows of >= 0.2 s, so that sampling jitter does not pass for speed
+    speeds = []
+    i = 0
+    for j in range(len(samples)):
+        while times[j] - times[i] > 0.2:
+            speeds.append(np.sum(np.linalg.norm(np.diff(tool[i:j + 1], axis=0), axis=1)) / (times[j] - times[i]))
+            i += 1
+    assert max(speeds) <= cap * 1.1
+    assert max(speeds) >= cap * 0.7
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "pendant.png"))
+
+
+def test_without_the_token_off_loopback_every_request_is_refused(browser, tmp_path):
+    p = Pendant(tmp_path, host="127.0.0.2")
+    try:
+        assert "every request needs the token" in p.proc.stdout.readline()
+        token = p.banner.split("token=")[1].split()[0]
+        with pytest.raises(urllib.error.HTTPError) as err:
+            urllib.request.urlopen(p.base + "/api/state", timeout=5)
+        assert err.value.code == 401
+        page = browser.new_page()
+        assert page.goto(p.base + "/").status == 401
+        page.goto(f"{p.base}/?token={token}")
+        page.wait_for_function("document.querySelector('[data-testid=state]').textContent === 'idle'")
+        page.close()
+    finally:
+        p.close()
