@@ -23,7 +23,8 @@ BACKENDS = ("auto", "numpy", "native")
 
 
 class Kinematics:
-    """FK, Euler decomposition and IK for one robot model. Holds no per-call state."""
+    """FK, Euler decomposition and IK for one robot model. Calls share no state (the native backend
+    keeps one scratch buffer per thread)."""
 
     def __init__(self, model: RobotModel, backend: str = "auto"):
         if backend not in BACKENDS:
