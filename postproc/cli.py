@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-from runtime.cliutil import ArgumentParser, finite_float, run_main, write_atomic
+from runtime.cliutil import ArgumentParser, positive_float, run_main, write_atomic
 from runtime.errors import EXIT_INVALID, EXIT_USAGE, UserError
 
 from . import convert
@@ -30,8 +30,8 @@ def build_parser() -> ArgumentParser:
     p.add_argument("--report", metavar="FILE.json", help="write a status for every source instruction")
     p.add_argument("--allow-invalid", action="store_true",
                    help="write the RASM even when checks fail (it is marked INVALID); the exit code is still 1")
-    p.add_argument("--step-mm", type=_positive, default=1.0, help="path sampling step along MoveL/MoveC (mm)")
-    p.add_argument("--step-deg", type=_positive, default=1.0, help="path sampling step in orientation (deg)")
+    p.add_argument("--step-mm", type=positive_float, default=1.0, help="path sampling step along MoveL/MoveC (mm)")
+    p.add_argument("--step-deg", type=positive_float, default=1.0, help="path sampling step in orientation (deg)")
     p.add_argument("-q", "--quiet", action="store_true", help="print errors only")
     from .preview.command import add_arguments as add_preview_arguments
     add_preview_arguments(p, preview_flag=True)
@@ -39,12 +39,6 @@ def build_parser() -> ArgumentParser:
     return p
 
 
-def _positive(text: str) -> float:
-    import argparse
-    value = finite_float(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
-    return value
 
 
 class _Progress:

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from runtime.cliutil import ArgumentParser, finite_float, run_main
+from runtime.cliutil import ArgumentParser, port_number, positive_float, run_main
 from runtime.errors import EXIT_USAGE, UserError
 
 PROG = "postproc-preview"
@@ -26,8 +26,8 @@ def add_arguments(p: argparse.ArgumentParser, preview_flag: bool = False) -> Non
         p.add_argument("--preview", action="store_true",
                        help="show the trajectory in a browser tab (a viewer on 127.0.0.1) until Ctrl-C")
     p.add_argument("--html", metavar="FILE", help="write the preview as one self-contained HTML file")
-    p.add_argument("--port", type=_port, default=None, help="port of the viewer on 127.0.0.1 (default: a free one)")
-    p.add_argument("--speed", type=_speed, default=1.0, metavar="F",
+    p.add_argument("--port", type=port_number, default=None, help="port of the viewer on 127.0.0.1 (default: a free one)")
+    p.add_argument("--speed", type=positive_float, default=1.0, metavar="F",
                    help="play the motion F times as fast as the robot moves (default 1)")
 
 
@@ -42,23 +42,6 @@ def build_parser() -> ArgumentParser:
     add_arguments(p)
     p.set_defaults(func=run)
     return p
-
-
-def _port(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a port number: {text!r}") from None
-    if not 1 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"ports are 1..65535, not {value}")
-    return value
-
-
-def _speed(text: str) -> float:
-    value = finite_float(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
-    return value
 
 
 def load_input(path: Path, fmt: str | None, model):

@@ -9,7 +9,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from ..cliutil import ArgumentParser
+from ..cliutil import ArgumentParser, port_number
 from ..errors import UserError
 
 EXIT_FAULT = 3  # the arm stopped on a fault (bus errors, a refused move)
@@ -38,7 +38,7 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print a final JSON object")
     p.add_argument("--view", action="store_true", help="show the arm live in a browser tab (needs the host "
                                                       "install; implies --realtime with --sim)")
-    p.add_argument("--view-port", type=int, default=None, metavar="PORT", help="port of the live view")
+    p.add_argument("--view-port", type=port_number, default=None, metavar="PORT", help="port of the live view")
     p.add_argument("--max-loops", type=int, default=None, help=argparse.SUPPRESS)  # bounded --loop, for tests
     p.set_defaults(func=run)
 

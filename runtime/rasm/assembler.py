@@ -8,7 +8,7 @@ Every problem is collected; the caller gets all of them at once.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from robot_description import RobotModel
