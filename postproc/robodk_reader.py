@@ -600,13 +600,25 @@ def _checked(m: np.ndarray, node) -> np.ndarray:
     return m
 
 
+def _finite(v) -> bool:
+    """math.isfinite, but an integer literal too large for a float (10**400) is not finite either."""
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
+
+
+def _shown(v) -> str:
+    return repr(v) if not isinstance(v, int) or abs(v) < 10 ** 30 else "a number too large"
+
+
 def _numbers(values, what: str, count: int | None = None) -> tuple[float, ...]:
     if not isinstance(values, (list, tuple)):
         raise ValueError(f"{what} must be a list of numbers")
     out = []
     for v in values:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise ValueError(f"{what} must hold finite numbers, got {v!r}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not _finite(v):
+            raise ValueError(f"{what} must hold finite numbers, got {_shown(v)}")
         out.append(float(v))
     if count is not None and len(out) != count:
         raise ValueError(f"{what} needs {count} numbers, got {len(out)}")
@@ -619,8 +631,8 @@ def _number(v, what: str) -> float:
             v = float(v)
         except ValueError:
             raise ValueError(f"{what} must be a number, got {v!r}") from None
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise ValueError(f"{what} must be a finite number, got {v!r}")
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not _finite(v):
+        raise ValueError(f"{what} must be a finite number, got {_shown(v)}")
     return float(v)
 
 

@@ -103,6 +103,8 @@ def _json_with_lines(text: str, file: str):
         _fail(file, exc.lineno, f"not JSON: {exc.msg} (column {exc.colno})")
     except RecursionError:
         _fail(file, None, "not JSON: nested too deeply")
+    except ValueError:  # int() refuses integers of more than 4300 digits
+        _fail(file, None, "not JSON: a number with thousands of digits")
 
 
 def read_json(text: str, file: str = "<input>") -> Program:
@@ -149,8 +151,10 @@ def _number(file, line, key, value) -> float:
         _fail(file, line, f"{key} must be a number, not {value!r}")
     try:
         v = float(value)
+    except OverflowError:  # a JSON integer of hundreds of digits
+        _fail(file, line, f"{key} must be finite, not an integer too large for a number")
     except (TypeError, ValueError):
-        _fail(file, line, f"{key} must be a number, not {value!r}")
+        _fail(file, line, f"{key} must be a number, not {str(value)[:40]!r}")
     if not math.isfinite(v):
         _fail(file, line, f"{key} must be finite, not {value!r}")
     return v

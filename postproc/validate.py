@@ -180,8 +180,8 @@ def _check_output(ins: SetOutput, v: Validation) -> None:
         v.add(ins, ERROR, f"digital output {ins.signal!r} is not on this kit "
                           "(0 or 'gripper', 1 or 'led', 2 or 'buzzer')")
         return
-    if not isinstance(value, (int, float)) or not float(value).is_integer():
-        v.add(ins, ERROR, f"output value {ins.value!r} is not a whole number")
+    if not (isinstance(value, int) or isinstance(value, float) and value.is_integer()):  # 10**400: no float
+        v.add(ins, ERROR, f"output value {str(ins.value)[:40]!r} is not a whole number")
         return
     value = int(value)
     if sig == 0 and value not in (0, 1):
