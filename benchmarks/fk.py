@@ -5,7 +5,7 @@
 Prints ns per pose for one pose from Python, for batches of 1e3, 1e5 and 1e6 poses (numpy closed
 form, native (N,4,4), native fused validation: positions + ok flags), and inside C the iterative
 4x4 chain against the SIMD kernel. Every number is a median over repeats, numpy and native timed
-alternately so that both see the same machine load; compare the ratios.
+in turns so that both see the same machine load, each after a warm-up call; compare the ratios.
 """
 from __future__ import annotations
 
@@ -34,10 +34,14 @@ def per_call_ns(fn, arg, calls: int) -> float:
 
 
 def alternate(fns: dict, repeats: int) -> dict:
-    """Median over repeats of each timing function, run in turns."""
+    """Median over repeats of each timing function, run in turns so that all see the same load.
+
+    Each sample follows an untimed call of the same function: a call right after another method
+    would otherwise pay for evicting that method's dirty cache lines (at 1e5 poses, ~1.5x)."""
     samples = {name: [] for name in fns}
     for _ in range(repeats):
         for name, fn in fns.items():
+            fn()
             samples[name].append(fn())
     return {name: statistics.median(v) for name, v in samples.items()}
 
@@ -85,7 +89,7 @@ def measure(quick: bool) -> dict:
     ref = Kinematics(model, backend="numpy")
     nat = Kinematics(model, backend="native")
     sizes = (1000, 100_000) if quick else (1000, 100_000, 1_000_000)
-    reps = {1000: 101, 100_000: 21, 1_000_000: 5}
+    reps = {1000: 51, 100_000: 15, 1_000_000: 5}
     result = {"isa": native.isa(), "single_ns": single(ref, nat, 5 if quick else 21, 20_000),
               "batch_ns": {str(n): batch(ref, nat, n, reps[n] // (3 if quick else 1) or 1) for n in sizes}}
     result.update(in_c(nat, 5 if quick else 21))
