@@ -121,8 +121,10 @@ def _instruction(ins, v: Validation, labels) -> tuple[str | None, str]:
         slots[SPEED_SLOTS.index(ins.quantity)] = number(ins.value)
         return "SPEED " + ", ".join(slots), ""
     if isinstance(ins, Pause):
-        if ins.ms > 0:
+        if ins.ms > 0 and number(ins.ms) != "0":
             return f"WAIT {number(ins.ms)}", ""
+        if ins.ms > 0:  # written as WAIT 0 it would wait for the operator
+            return None, f"({ins.ms:g} ms: nothing to do)"
         if ins.ms < 0:
             return "WAIT 0", "(until the operator continues)"
         return None, "(0 ms: nothing to do)"

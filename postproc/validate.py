@@ -134,7 +134,9 @@ def _check_instructions(program: Program, kin: Kinematics, v: Validation) -> Non
         if isinstance(ins, Unsupported):
             v.add(ins, ins.severity, ins.reason)
         elif isinstance(ins, SetSpeed):
-            if ins.quantity == "joint" and ins.value > max_joint:
+            if not 1e-4 <= ins.value <= 3.4e38:  # RASM writes 4 decimals and stores float32
+                v.add(ins, ERROR, f"speed {ins.value:g} cannot be written in RASM (0.0001 up to 3.4e38)")
+            elif ins.quantity == "joint" and ins.value > max_joint:
                 v.add(ins, WARNING, f"joint speed {ins.value:g} deg/s is above the servos' {max_joint:g} deg/s; "
                                     "moves will be slower than programmed")
         elif isinstance(ins, SetZone):

@@ -56,6 +56,9 @@ REGRESSIONS = [
     f"r.setDO(1,{HUGE})",
     "r.setDO(1,'0x" + "F" * 400 + "')",
     f"r.waitDI(8,1,{HUGE})",
+    # speeds RASM cannot write: 1e-50 was emitted as SPEED 0, 1e39 beyond float32; postproc said valid
+    "r.setSpeed(1e-50)",
+    "r.setAccelerationJoints(1e39)",
 ]
 
 
@@ -64,3 +67,9 @@ def test_regressions_are_errors_on_their_line(line, model, kin):
     result, error = convert_text(HEAD + line + "\nr.ProgFinish(r\"\"\"Main\"\"\")\n", model, kin)
     assert error is None and result.errors == 1
     assert [d.line for d in result.diagnostics() if d.severity == "error"] == [4]
+
+
+def test_a_pause_too_short_to_write_is_not_an_operator_wait(model, kin):
+    # Pause(1e-6) was written as WAIT 0, which waits for the operator
+    result, _ = convert_text(HEAD + "r.Pause(1e-6)\nr.ProgFinish(r\"\"\"Main\"\"\")\n", model, kin)
+    assert result.errors == 0 and "WAIT" not in result.rasm

@@ -48,3 +48,9 @@ def convert_list(text: str, fmt: str, model, kin):
 def test_regressions_are_one_line_errors(text, message, model, kin):
     result, error = convert_list(text, "json", model, kin)
     assert error is not None and str(error).startswith(message), error
+
+
+def test_speeds_rasm_cannot_write_are_errors(model, kin):
+    # a speed of 1e-50 was written as SPEED 0, which the assembler refuses, while postproc said valid
+    result, _ = convert_list('[{"joints": [0, 0, 0, -90, 0], "speed": 1e-50}]', "json", model, kin)
+    assert result.errors == 1
