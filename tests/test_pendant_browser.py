@@ -184,7 +184,6 @@ def test_loading_a_binary_and_confirming_runs_it_and_stop_halts_it(page, pendant
     assert s["reason"] == "Stop pressed" and s["last_servo_command_t"] - t0 < 0.3
     assert still(pendant)
     page.wait_for_selector("#auto-banner[hidden]", state="attached")
-    ARTIFACTS.mkdir(parents=True, exist_ok=True)
 
 
 def test_held_jog_moves_and_a_released_one_stops(page, pendant):
@@ -247,8 +246,26 @@ def test_slider_jump_of_180_degrees_runs_at_the_reduced_speed(page, pendant, kin
             i += 1
     assert max(speeds) <= cap * 1.1
     assert max(speeds) >= cap * 0.7
+
+
+def test_track_object_puts_the_arm_in_automatic_mode_until_stopped(page, pendant):
+    for axis, value in enumerate([-10.0, 30.0, 30.0, -20.0]):  # the camera looks down at the balls
+        set_number(page, axis, value)
+        pendant.wait(lambda s: s["state"] == "idle" and abs(s["joints"][axis] - value) < 1e-6, what="look pose")
+    page.wait_for_function("document.getElementById('cam').naturalWidth > 0")
+    page.select_option("[data-testid=track-colour]", "red")
+    page.click("#track")
+    pendant.wait(lambda s: s["state"] == "tracking" and s["mode"] == "automatic", what="tracking")
+    page.wait_for_selector("#auto-banner:not([hidden])")
+    assert page.locator("[data-testid=jog-0-plus]").is_disabled()
+    pendant.wait(lambda s: s["joints"][0] > -5.0, what="the base turning toward the red ball")
+    time.sleep(0.3)
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     page.screenshot(path=str(ARTIFACTS / "pendant.png"))
+    page.click("[data-testid=stop]")
+    s = pendant.wait(lambda s: s["state"] == "idle", what="stopped")
+    assert s["reason"] == "Stop pressed"
+    page.wait_for_selector("[data-testid=jog-0-plus]:enabled")  # manual input is back
 
 
 def test_without_the_token_off_loopback_every_request_is_refused(browser, tmp_path):

@@ -185,3 +185,25 @@ def test_refused_targets_never_reach_the_servos(session):
     with pytest.raises(Exception, match="joint1"):
         session.move_to("a", [120.0, 0, 0, -90, 0], 30.0)
     assert session.arm.driver.moves == before and session.state == IDLE
+
+
+def test_tracking_is_automatic_and_held_when_the_page_goes_quiet(tmp_path, model):
+    from runtime.pendant.camera import open_camera
+    arm = build_arm(sim=True, model=model)
+    view, vision = open_camera(arm, sim=True)
+    s = Session(arm, TeachStore(tmp_path / "t.json", model), tmp_path / "programs", vision=vision, camera=view)
+    try:
+        goto(s, [-10.0, 30.0, 30.0, -20.0, 0.0])  # the simulated camera looks down at its balls
+        s.track("a", "red")
+        assert s.state == "tracking" and s.mode == AUTOMATIC
+        with pytest.raises(Busy):
+            s.jog("a", 0, 1)
+        keep_alive(s, "a", 1.0)
+        assert s.track_result is not None and s.track_result.found
+        assert s.gate.joints()[0] > -5.0, "the tracker turned the base toward the red ball"
+        time.sleep(0.5)  # the page goes quiet
+        assert s.state == IDLE and "no heartbeat" in s.reason
+        assert view.jpeg()[:2] == b"\xff\xd8"
+    finally:
+        s.close()
+        view.close()

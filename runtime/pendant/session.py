@@ -161,6 +161,9 @@ class Session:
         interpreter = self._interpreter
         if interpreter is not None:
             interpreter.request_stop()
+        stop_tracking = getattr(self.vision, "stop", None)
+        if stop_tracking is not None:
+            stop_tracking()
         self.gate.stop()
         if not self._busy():
             self.reason = reason
@@ -366,11 +369,11 @@ class Session:
                     self._interpreter = interpreter
                     if self._halt_reason is not None:
                         raise Stopped(self._halt_reason)
-                interpreter.run()
+                result = interpreter.run()
                 with self._lock:
+                    if self._halt_reason is not None or result.stopped:
+                        raise Stopped(self._halt_reason or "stopped")
                     self.program_runs += 1
-                    if self._halt_reason is not None:
-                        raise Stopped(self._halt_reason)
                     self.reason = f"{self.program_name}: run {self.program_runs} done"
                 if not loop:
                     return
@@ -391,7 +394,9 @@ class Session:
         def body():
             while self._halt_reason is None:
                 self.track_result = vision.follow(colour, self.period_s * 1000.0 * 2, False)
-            raise Stopped(self._halt_reason)
+                if not self.track_result.found and not self.gate.clock.sleep(self.period_s):
+                    break
+            raise Stopped(self._halt_reason or "stopped")
 
         def setup():
             self.track_colour, self.track_result = colour, None

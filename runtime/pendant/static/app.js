@@ -165,6 +165,7 @@ function refreshCamera() {
 }
 
 function drawOverlay(s) {
+  if (!s.camera) return;  // the server's view already carries the boxes and the crosshair
   const c = $("overlay"), img = $("cam");
   const w = (s.camera && s.camera.width) || img.naturalWidth || 640, h = (s.camera && s.camera.height) || img.naturalHeight || 480;
   if (c.width !== w || c.height !== h) { c.width = w; c.height = h; }
