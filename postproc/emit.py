@@ -37,7 +37,7 @@ def label_names(program: Program) -> dict[str, str]:
     out: dict[str, str] = {}
     used: set[str] = set()
     for sub in program.subprograms:
-        base = re.sub(r"[^A-Za-z0-9_]", "_", sub.name) or "prog"
+        base = re.sub(r"[^A-Za-z0-9_]", "_", sub.name)[:64] or "prog"  # a binary holds names of 255 bytes
         if not (base[0].isalpha()):
             base = "p_" + base
         if base.upper() in RESERVED:

@@ -73,3 +73,12 @@ def test_a_pause_too_short_to_write_is_not_an_operator_wait(model, kin):
     # Pause(1e-6) was written as WAIT 0, which waits for the operator
     result, _ = convert_text(HEAD + "r.Pause(1e-6)\nr.ProgFinish(r\"\"\"Main\"\"\")\n", model, kin)
     assert result.errors == 0 and "WAIT" not in result.rasm
+
+
+def test_a_long_program_name_makes_a_label_the_binary_holds(model, kin):
+    # a 300-character ProgStart name became a 300-byte label: postproc said valid, rasm refused the name
+    name = "a" * 300
+    text = (HEAD + f"r.RunCode('{name}', True)\nr.ProgFinish('Main')\nr.ProgStart('{name}')\n"
+            f"r.MoveJ(None,[0,0,0,-90,0],None)\nr.ProgFinish('{name}')\n")
+    result, _ = convert_text(text, model, kin)
+    assert result.errors == 0 and "CALL a" in result.rasm
