@@ -179,6 +179,19 @@ def test_inputs_in_other_shapes_or_wrong_sizes(ref, nat):
     with pytest.raises(ValueError, match=r"\(N, 5\)"):
         nat.validate_batch(np.zeros(5))
     assert np.abs(nat.fk_batch([[1, 2, 3, 4, 5]]) - want).max() <= 1e-9  # lists and ints convert
+    with pytest.raises(ValueError, match="out must be"):
+        nat.fk_batch(np.zeros((3, 5)), out=np.zeros((3, 4, 4), dtype=np.float32))
+
+
+def test_batch_into_a_reused_array(ref, nat):
+    q = np.random.default_rng(19).uniform(-400, 400, (1001, 5))
+    out = nat._native.empty_poses(len(q))
+    assert out.__array_interface__["data"][0] % 64 == 0
+    assert nat.fk_batch(q, out=out) is out
+    assert np.abs(out - ref.fk_batch(q)).max() <= 1e-9
+    unaligned = np.empty(len(q) * 16 + 1)[1:].reshape(len(q), 4, 4)
+    assert np.abs(nat.fk_batch(q, out=unaligned) - out).max() == 0.0
+    assert ref.fk_batch(q, out=np.empty((len(q), 4, 4))).shape == (len(q), 4, 4)
 
 
 def test_threads_do_not_share_the_one_pose_buffer(ref, nat):

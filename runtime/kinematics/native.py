@@ -132,6 +132,10 @@ class NativeFK:
         self._lib.fk_batch(self._model, ffi.from_buffer("double[]", q), n, out_ptr)
         return out
 
+    def empty_poses(self, n: int) -> np.ndarray:
+        """An (n,4,4) array on a cache line, to pass as fk_batch(out=) call after call."""
+        return self._empty_aligned(n * 16)[0].reshape(n, 4, 4)
+
     def _empty_aligned(self, count: int) -> tuple[np.ndarray, object]:
         """A float64 array starting on a cache line (each pose's rows then never straddle one;
         measured ~1.5x faster at 1e5 poses than numpy's 16-byte alignment) and its C pointer."""
