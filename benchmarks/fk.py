@@ -33,6 +33,13 @@ def per_call_ns(fn, arg, calls: int) -> float:
     return (time.perf_counter_ns() - t0) / calls
 
 
+def per_call_star_ns(fn, args, calls: int) -> float:
+    t0 = time.perf_counter_ns()
+    for _ in range(calls):
+        fn(*args)
+    return (time.perf_counter_ns() - t0) / calls
+
+
 def alternate(fns: dict, repeats: int) -> dict:
     """Median over repeats of each timing function, run in turns so that all see the same load.
 
@@ -53,6 +60,7 @@ def single(ref: Kinematics, nat: Kinematics, repeats: int, calls: int) -> dict:
         "numpy": lambda: per_call_ns(ref.fk, q, calls // 20),
         "native": lambda: per_call_ns(evaluate, q, calls),
         "native_fk": lambda: per_call_ns(nat.fk, q, calls),  # a new array per call
+        "native_into": lambda: per_call_star_ns(evaluate.into, q, calls),  # the bare C call
     }, repeats)
 
 
@@ -101,6 +109,7 @@ def report(r: dict) -> str:
     lines = [f"forward kinematics, ns per pose (median; native kernels on {r['isa']})", "",
              f"{'':34s}{'numpy':>10s}{'native':>10s}{'ratio':>9s}",
              f"{'one pose from Python (evaluator)':34s}{s['numpy']:10.0f}{s['native']:10.0f}{s['numpy'] / s['native']:8.1f}x",
+             f"{'one pose, evaluator.into(*q)':34s}{s['numpy']:10.0f}{s['native_into']:10.0f}{s['numpy'] / s['native_into']:8.1f}x",
              f"{'one pose, fk() -> new array':34s}{s['numpy']:10.0f}{s['native_fk']:10.0f}{s['numpy'] / s['native_fk']:8.1f}x",
              "", f"{'batch N':34s}{'numpy':>10s}{'native':>10s}{'ratio':>9s}{'fused':>10s}{'ratio':>9s}"
                 f"{'out=':>10s}"]

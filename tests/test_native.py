@@ -158,9 +158,12 @@ def test_evaluator_reuses_one_read_only_buffer(ref, nat):
     # fk() gives independent arrays
     a, b = nat.fk([0, 0, 0, 0, 0]), nat.fk([10, 20, -30, -60, 15])
     assert not np.shares_memory(a, b) and a[0, 3] == pytest.approx(71.5)
+    assert evaluate.into(0, 0, 0, 0, 0) is None and np.allclose(evaluate.pose[:3, 3], [71.5, 0, 268.7])
     # the numpy backend's evaluator keeps the same contract
     evaluate_np = ref.pose_evaluator()
     assert evaluate_np([0, 0, 0, 0, 0]) is evaluate_np.pose
+    evaluate_np.into(10, 20, -30, -60, 15)
+    assert np.abs(evaluate_np.pose - ref.fk([10, 20, -30, -60, 15])).max() <= 1e-9
 
 
 def test_inputs_in_other_shapes_or_wrong_sizes(ref, nat):

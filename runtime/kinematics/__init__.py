@@ -50,7 +50,8 @@ class Kinematics:
         """A function `evaluate(joints_deg) -> 4x4` for one pose at a time, as fast as Python allows.
 
         It returns a read-only view of its own buffer, overwritten by its next call (copy the result
-        to keep it); make one per thread. On the native backend a call is one C call, no allocation.
+        to keep it); make one per thread. On the native backend a call is one C call, no allocation;
+        `evaluate.into(q1, q2, q3, q4, q5)` fills `evaluate.pose` without a Python frame at all.
         """
         if self._native is not None:
             return self._native.evaluator()
@@ -62,7 +63,11 @@ class Kinematics:
             buffer[...] = self.fk(joints_deg)
             return view
 
+        def into(*joints_deg):
+            evaluate(joints_deg)
+
         evaluate.pose = view
+        evaluate.into = into
         return evaluate
 
     def fk_batch(self, joints_deg: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:

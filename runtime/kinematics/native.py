@@ -10,6 +10,7 @@ When the extension was not built (no C compiler at install time) importing this 
 """
 from __future__ import annotations
 
+import functools
 import threading
 import warnings
 from typing import Callable
@@ -89,7 +90,9 @@ class NativeFK:
 
         The view is overwritten by the evaluator's next call: copy it to keep it. Each evaluator
         owns its buffer, so give each thread its own. Pass a list or tuple of five numbers for the
-        fastest call (a numpy array also works, converted element by element).
+        fastest call (a numpy array also works, converted element by element). `evaluate.into(q1, q2,
+        q3, q4, q5)` is the bare C call (no Python frame, ~20 % less): it returns None and fills
+        `evaluate.pose`.
         """
         ffi = self._ffi
         buf = ffi.new("fk_pose_buffer *")
@@ -106,6 +109,8 @@ class NativeFK:
             return _view
 
         evaluate.pose = view
+        evaluate.into = functools.partial(self._lib.fk_pose_into, buf)
+        evaluate.into.keep = self._model  # the buffer points at it
         return evaluate
 
     def fk(self, joints_deg) -> np.ndarray:
