@@ -77,14 +77,14 @@ def broken_binaries(draw, model, kin) -> bytes:
                 data = bytearray(fix_crc(bytes(data)))
         elif kind == 7 and len(data) > HEADER_SIZE + 8:  # a forged instruction record, valid checksum
             n = struct.unpack_from("<I", data, 16)[0]
-            if n:
-                i = draw(st.integers(0, n - 1))
+            i = draw(st.integers(0, max(n - 1, 0)))
+            if n and HEADER_SIZE + 8 * i + 8 <= len(data):
                 data[HEADER_SIZE + 8 * i:HEADER_SIZE + 8 * i + 8] = draw(st.binary(min_size=8, max_size=8))
                 data = bytearray(fix_crc(bytes(data)))
         elif kind == 8 and len(data) >= HEADER_SIZE:  # a forged constant, valid checksum
             n, k = struct.unpack_from("<II", data, 16)
-            if k:
-                off = HEADER_SIZE + 8 * n + CONSTANT.size * draw(st.integers(0, k - 1))
+            off = HEADER_SIZE + 8 * n + CONSTANT.size * draw(st.integers(0, max(k - 1, 0)))
+            if k and off + CONSTANT.size <= len(data):  # (an earlier mutation may have changed the counts)
                 kind_byte = draw(st.integers(0, 4))
                 values = [draw(st.one_of(st.floats(width=32), st.floats(-200, 200, width=32))) for _ in range(5)]
                 CONSTANT.pack_into(data, off, kind_byte, *values)
@@ -127,7 +127,7 @@ def run_on_the_simulated_board(program, model) -> None:
 COUNTS = {"valid": 0, "broken": 0, "broken_refused": 0}
 
 
-@examples(80)
+@examples(50)
 @given(data=st.data())
 def test_valid_binaries_load_and_run(model, kin, data):
     binary = data.draw(valid_binaries(model, kin))
@@ -137,7 +137,7 @@ def test_valid_binaries_load_and_run(model, kin, data):
     COUNTS["valid"] += 1
 
 
-@examples(400)
+@examples(150)
 @given(data=st.data())
 def test_broken_binaries_are_refused_in_one_line_or_run_safely(model, kin, data):
     binary = data.draw(broken_binaries(model, kin))

@@ -11,13 +11,18 @@ import os
 import re
 import time
 
+import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from runtime.rasm.assembler import AssemblyError, assemble
 from runtime.rasm.binary import encode, load_program
+from runtime.rasm import isa
 from runtime.rasm.disassembler import disassemble
 
 FIRST_LINE = re.compile(r"^t\.rasm:\d+:\d+: error: \S")
+REPORT_LINE = re.compile(r"^t\.rasm:\d+:\d+: (error|warning): \S")  # warnings sort in among the errors
 BUDGET_S = 5.0  # per case: a generous wall-clock bound on two busy cores; a hang shows as a failure
 
 
@@ -27,8 +32,10 @@ def assemble_or_report(source: str, model, kin):
     try:
         return assemble(source, model, kin, filename="t.rasm")
     except AssemblyError as exc:
-        first = exc.report.splitlines()[0]
-        assert FIRST_LINE.match(first), exc.report
+        lines = exc.report.splitlines()
+        assert REPORT_LINE.match(lines[0]), exc.report
+        assert any(FIRST_LINE.match(line) for line in lines), exc.report
+        assert "Traceback" not in exc.report
         assert exc.report.splitlines()[-1].endswith(("error", "errors")), exc.report
         assert exc.exit_code == 2
         return None
@@ -46,6 +53,269 @@ def round_trips(asm, model, kin) -> None:
     stripped = encode(program)
     again = assemble(disassemble(load_program(stripped, model)), model, kin, filename="dis.rasm").to_bytes()
     assert again == stripped, "stripped disassembly does not assemble back to the same bytes"
+
+
+# How many generated cases: HARDENING_SCALE=1000 multiplies every property's count (the long run).
+SCALE = float(os.environ.get("HARDENING_SCALE", "1"))
+
+
+def examples(n: int) -> settings:
+    return settings(max_examples=max(1, int(n * SCALE)), deadline=None, database=None,
+                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
+                                           HealthCheck.data_too_large, HealthCheck.filter_too_much])
+
+
+# ---- valid programs, from the ISA table ---------------------------------------------------------------------
+_POSES: list[str] = []
+
+
+def reachable_poses(model, kin) -> list[str]:
+    """P(...) literals the assembler accepts: FK of random in-limit joints, rounded, and re-checked."""
+    if not _POSES:
+        rng = np.random.default_rng(11)
+        while len(_POSES) < 40:
+            q = rng.uniform(model.lower_deg, model.upper_deg)
+            ik = kin.ik_pose(kin.fk(q))
+            x, y, z = kin.fk(q)[:3, 3]
+            text = f"P({x:.3f}, {y:.3f}, {z:.3f}, {ik.pitch_deg:.3f}, {ik.roll_deg:.3f})"
+            try:
+                assemble(f"MOVL {text}", model, kin)
+            except AssemblyError:
+                continue
+            _POSES.append(text)
+    return _POSES
+
+
+def _number_text(draw) -> str:
+    kind = draw(st.integers(0, 5))
+    if kind == 0:
+        return str(draw(st.integers(-40000, 40000)))  # across the int16 inline range
+    if kind == 1:
+        return f"0x{draw(st.integers(0, 0xFFFFFF)):X}"
+    if kind == 2:
+        return draw(st.sampled_from(["0", "-0", "+3", ".5", "1e3", "-2.5e-3", "1E+2", "-0.0"]))
+    value = draw(st.floats(allow_nan=False, allow_infinity=False, width=64))
+    return repr(value)
+
+
+def _joints_text(draw, model) -> str:
+    values = [draw(st.floats(min_value=lo, max_value=hi)) for lo, hi in zip(model.lower_deg, model.upper_deg)]
+    return "J(" + ", ".join(f"{v:.3f}" for v in values) + ")"
+
+
+def _mnemonic(draw, name: str) -> str:
+    """Mnemonics and keywords are case-insensitive."""
+    return draw(st.sampled_from([name, name.lower(), name.capitalize()]))
+
+
+class _Names:
+    """Distinct namespaces by prefix, so a generated program never mixes a target with a variable."""
+
+    def __init__(self, draw):
+        self.vars = [f"v_{i}" for i in range(draw(st.integers(1, 6)))]
+        self.targets: list[str] = []
+        self.labels: list[str] = []
+        self.subs: list[str] = []
+        self.tracks = 0
+
+
+@st.composite
+def rasm_programs(draw, model, kin, max_statements: int = 25, motion_only: bool = False) -> str:
+    """A valid RASM program: every opcode of isa.SPECS, the sugar, directives, labels and subprograms."""
+    names = _Names(draw)
+    poses = reachable_poses(model, kin)
+    out: list[str] = []
+    if draw(st.booleans()):
+        out.append("; generated program")
+    for i in range(draw(st.integers(0, 4))):
+        names.targets.append(f"t_{i}")
+        literal = _joints_text(draw, model) if draw(st.booleans()) else draw(st.sampled_from(poses))
+        out.append(f".target t_{i} {literal}")
+    for v in names.vars:
+        if draw(st.booleans()):
+            out.append(f".var {v}")
+    names.subs = [f"S_{i}" for i in range(draw(st.integers(0, 2)))]
+    names.labels = [f"L_{i}" for i in range(draw(st.integers(0, 3)))]
+
+    def value() -> str:
+        return draw(st.sampled_from(names.vars)) if draw(st.booleans()) else _number_text(draw)
+
+    def target() -> str:
+        choice = draw(st.integers(0, 2))
+        if choice == 0 and names.targets:
+            return draw(st.sampled_from(names.targets))
+        return _joints_text(draw, model) if choice == 1 else draw(st.sampled_from(poses))
+
+    def instruction() -> str:
+        ops = [isa.Op.MOVJ, isa.Op.MOVL, isa.Op.MOVC, isa.Op.SPEED, isa.Op.GRIP, isa.Op.WAIT] if motion_only \
+            else list(isa.SPECS)
+        op = draw(st.sampled_from(ops))
+        mn = _mnemonic(draw, op.name)
+        spec = isa.SPECS[op]
+        if op is isa.Op.B:
+            if not names.labels:
+                return "HALT"
+            cond = draw(st.sampled_from(sorted(isa.BRANCH_MNEMONICS)))
+            return f"{_mnemonic(draw, cond)} {draw(st.sampled_from(names.labels))}"
+        if op is isa.Op.CALL:
+            return f"{mn} {draw(st.sampled_from(names.subs))}" if names.subs else "RET" if in_sub else "HALT"
+        if op is isa.Op.RET and not in_sub:
+            return "HALT"
+        if op is isa.Op.GRIP:
+            g = model.gripper
+            arg = draw(st.one_of(st.sampled_from(["OPEN", "close", "Open"]), st.sampled_from(names.vars),
+                                 st.floats(g.min_deg, g.max_deg).map(lambda v: f"{v:.2f}")))
+            return f"{mn} {arg}"
+        if op is isa.Op.SPEED:
+            speeds = [draw(st.one_of(st.just("*"), st.floats(0.5, 1e4).map(lambda v: f"{v:.3f}")))
+                      for _ in range(4)]
+            return f"{mn} {', '.join(speeds)}"
+        if op is isa.Op.IO:
+            if draw(st.booleans()):
+                signal, values = draw(st.sampled_from([("GRIPPER", ["0", "1"]), ("LED", ["0", "1", "0x00FF00"]),
+                                                       ("buzzer", ["0", "3", "255"]), ("0", ["1"]), ("2", ["9"])]))
+                arg = draw(st.sampled_from(values + names.vars))
+                return f"{mn} SET {signal}, {arg}"
+            signal = draw(st.sampled_from([f"IN{i}" for i in range(8)] + ["8", "15"]))
+            tail = f", {value()}" if draw(st.booleans()) else ""
+            return f"{mn} {_mnemonic(draw, 'WAIT')} {signal}, {draw(st.sampled_from(['0', '1'] + names.vars))}{tail}"
+        if op is isa.Op.TRACK:
+            names.tracks += 1
+            colour = draw(st.sampled_from(isa.COLORS))
+            if draw(st.booleans()):
+                return f"{mn} FOLLOW {colour}, k{names.tracks}, {value()}"
+            return f"{mn} FIND {colour}, k{names.tracks}"
+        operands = []
+        roles = [role for role, _ in spec.operands]
+        if op in (isa.Op.ADD, isa.Op.SUB, isa.Op.MUL) and draw(st.booleans()):
+            roles = roles[:2]  # ADD x, 1 means ADD x, x, 1
+        for role in roles:
+            operands.append({isa.TARGET: target, isa.VALUE: value,
+                             isa.DEST: lambda: draw(st.sampled_from(names.vars))}[role]())
+        return f"{mn} {', '.join(operands)}".rstrip()
+
+    def block(depth: int, budget: int) -> list[str]:
+        lines = []
+        for _ in range(draw(st.integers(0, budget))):
+            kind = draw(st.integers(0, 9))
+            indent = "    " * depth
+            if kind == 0 and depth < 3:
+                a, b = value(), value()
+                lines.append(f"{indent}{_mnemonic(draw, 'IF')} {a} {draw(st.sampled_from(list(isa.COMPARISONS)))} {b}")
+                lines += block(depth + 1, budget // 2)
+                if draw(st.booleans()):
+                    lines.append(f"{indent}ELSE")
+                    lines += block(depth + 1, budget // 2)
+                lines.append(f"{indent}ENDIF")
+            elif kind == 1 and depth < 3:
+                count = draw(st.sampled_from(["", "0", "1", "3", draw(st.sampled_from(names.vars))]))
+                lines.append(f"{indent}LOOP {count}".rstrip())
+                lines += block(depth + 1, budget // 2)
+                lines.append(f"{indent}ENDLOOP")
+            else:
+                lines.append(indent + instruction() + (" ; a comment" if kind == 2 else ""))
+        return lines
+
+    in_sub = False
+    main = block(0, max_statements)
+    free = list(names.labels)
+    for label in free:  # bind every label somewhere in the main program
+        at = draw(st.integers(0, len(main)))
+        if at < len(main) and main[at].lstrip().upper().startswith(("ELSE", "ENDIF", "ENDLOOP")):
+            at = len(main)
+        main.insert(at, f"{label}:")
+    out += main
+    in_sub = True
+    for sub in names.subs:
+        out.append(f".sub {sub}")
+        saved, names.labels = names.labels, []
+        out += block(1, max_statements // 3)
+        names.labels = saved
+        if draw(st.booleans()):
+            out.append("    RET")
+        out.append(".endsub")
+    return "\n".join(out) + ("\n" if draw(st.booleans()) else "")
+
+
+# ---- broken programs: mutations of valid ones ----------------------------------------------------------------
+_TOKEN = re.compile(r"[A-Za-z_.][\w.]*|[-+]?(?:0[xX][0-9a-fA-F]+|\d+\.?\d*(?:[eE][-+]?\d+)?|\.\d+)|@\d+|\S")
+_NUMBER = re.compile(r"(?<![\w.])[-+]?(?:0[xX][0-9a-fA-F]+|\d+\.?\d*(?:[eE][-+]?\d+)?|\.\d+)")
+NASTY_NUMBERS = ["1e400", "-1e400", "1e39", "-3.5e38", "1e-400", "1e-50", "nan", "NaN", "inf", "-inf",
+                 "0x" + "F" * 300, "9" * 400, "99999999999", "65536", "-32769", "32768", "4294967296",
+                 "1" + "0" * 5000, "@99999", "@" + "9" * 5000, "0x", "1e", "--1", "1.2.3"]
+JUNK = ["\x00", "\t", "\r", "\ufeff", "\u2028", "é", "(", ")", ",", ":", ";", "*", "@", "==", "J(", "P(1,2)",
+        "\\", "\"", "'", "\x7f", "𝕏"]
+
+
+@st.composite
+def broken_programs(draw, model, kin) -> str:
+    text = draw(rasm_programs(model, kin, max_statements=12))
+    for _ in range(draw(st.integers(1, 4))):
+        kind = draw(st.integers(0, 10))
+        tokens = list(_TOKEN.finditer(text))
+        numbers = list(_NUMBER.finditer(text))
+        lines = text.splitlines()
+        if kind == 0 and tokens:  # delete a token
+            t = draw(st.sampled_from(tokens))
+            text = text[:t.start()] + text[t.end():]
+        elif kind == 1 and numbers:  # a huge, tiny or non-finite number
+            t = draw(st.sampled_from(numbers))
+            text = text[:t.start()] + draw(st.sampled_from(NASTY_NUMBERS)) + text[t.end():]
+        elif kind == 2:  # an unknown label, or a branch to nowhere
+            text += f"\n    {draw(st.sampled_from(['B', 'BEQ', 'CALL']))} nowhere_{draw(st.integers(0, 9))}\n"
+        elif kind == 3:  # deep nesting, closed or not
+            depth = draw(st.integers(1, 300))
+            opener = draw(st.sampled_from(["IF x < 1", "LOOP 2", "LOOP", "IF 1 == 1"]))
+            closer = "ENDIF" if opener.startswith("IF") else "ENDLOOP"
+            closers = draw(st.integers(0, depth + 1))
+            text = "\n".join([opener] * depth) + "\n" + text + "\n" + "\n".join([closer] * closers)
+        elif kind == 4:  # junk characters at a random place
+            at = draw(st.integers(0, len(text)))
+            text = text[:at] + draw(st.sampled_from(JUNK)) + text[at:]
+        elif kind == 5 and tokens:  # duplicate a token
+            t = draw(st.sampled_from(tokens))
+            text = text[:t.end()] + " " + t.group() + text[t.end():]
+        elif kind == 6:  # cut the file anywhere
+            text = text[:draw(st.integers(0, len(text)))]
+        elif kind == 7 and lines:  # delete or duplicate a line
+            i = draw(st.integers(0, len(lines) - 1))
+            lines[i:i + 1] = [] if draw(st.booleans()) else [lines[i], lines[i]]
+            text = "\n".join(lines)
+        elif kind == 8:  # a statement of random text from the grammar's alphabet
+            text += "\n" + draw(st.text(alphabet="MOVJLCIFBRETADSUPGH(),.:;@*=<>!0123456789 -xeabv_\t", max_size=40))
+        elif kind == 9:  # directives with bad operands
+            text = draw(st.sampled_from([".line", ".line -1", ".line 1e20", ".line 4294967295", ".target", ".sub",
+                                         ".sub 1", ".endsub", ".var", ".var 1", ".bogus", ".source", ".nodebug x",
+                                         ".target t J(0,0,0,0)", ".target OPEN J(0,0,0,-90,0)"])) + "\n" + text
+        else:  # a name too long for the debug section, or a reserved word
+            text += "\n" + draw(st.sampled_from([f"MOV {'a' * 300}, 1", "MOV OPEN, 1", "MOVJ close",
+                                                  f"{'L' * 256}:", "TRACK FIND red, OPEN", "GRIP 181", "GRIP -1"]))
+    return text
+
+
+# ---- the properties -----------------------------------------------------------------------------------------
+COUNTS = {"valid": 0, "broken": 0, "broken_refused": 0}
+
+
+@examples(120)
+@given(data=st.data())
+def test_valid_programs_round_trip(model, kin, data):
+    source = data.draw(rasm_programs(model, kin))
+    asm = assemble(source, model, kin, filename="t.rasm")  # a valid program must assemble
+    round_trips(asm, model, kin)
+    COUNTS["valid"] += 1
+
+
+@examples(250)
+@given(data=st.data())
+def test_broken_programs_get_the_report_or_round_trip(model, kin, data):
+    source = data.draw(broken_programs(model, kin))
+    asm = assemble_or_report(source, model, kin)
+    COUNTS["broken"] += 1
+    if asm is None:
+        COUNTS["broken_refused"] += 1
+        return
+    round_trips(asm, model, kin)  # a mutation that is still a program must still round-trip
 
 
 # ---- inputs that once broke the assembler -------------------------------------------------------------------
