@@ -74,7 +74,7 @@ def batch(ref: Kinematics, nat: Kinematics, n: int, repeats: int) -> dict:
             return (time.perf_counter_ns() - t0) / n
         return run
 
-    out = nat._native.empty_poses(n)  # aligned like fk_batch's own outputs
+    out = nat.empty_poses(n)  # cache-aligned, like fk_batch's own outputs
     nat.fk_batch(q), nat.validate_batch(q), ref.fk_batch(q), nat.fk_batch(q, out)  # warm up
     return alternate({"numpy": timed(ref.fk_batch), "native": timed(nat.fk_batch),
                       "fused": timed(nat.validate_batch),

@@ -188,13 +188,13 @@ def test_inputs_in_other_shapes_or_wrong_sizes(ref, nat):
 
 def test_batch_into_a_reused_array(ref, nat):
     q = np.random.default_rng(19).uniform(-400, 400, (1001, 5))
-    out = nat._native.empty_poses(len(q))
+    out = nat.empty_poses(len(q))
     assert out.__array_interface__["data"][0] % 64 == 0
     assert nat.fk_batch(q, out=out) is out
     assert np.abs(out - ref.fk_batch(q)).max() <= 1e-9
     unaligned = np.empty(len(q) * 16 + 1)[1:].reshape(len(q), 4, 4)
     assert np.abs(nat.fk_batch(q, out=unaligned) - out).max() == 0.0
-    assert ref.fk_batch(q, out=np.empty((len(q), 4, 4))).shape == (len(q), 4, 4)
+    assert np.abs(ref.fk_batch(q, out=ref.empty_poses(len(q))) - out).max() <= 1e-9
 
 
 def test_threads_do_not_share_the_one_pose_buffer(ref, nat):

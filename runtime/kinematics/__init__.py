@@ -77,6 +77,13 @@ class Kinematics:
             return self._native.fk_batch(joints_deg, out)
         return fk.fk_batch(self.geometry, np.radians(np.asarray(joints_deg, dtype=np.float64)), out)
 
+    def empty_poses(self, n: int) -> np.ndarray:
+        """An uninitialised (n,4,4) array to pass as fk_batch(out=) call after call (cache-aligned
+        on the native backend, where that is measurably faster)."""
+        if self._native is not None:
+            return self._native.empty_poses(n)
+        return np.empty((n, 4, 4))
+
     def positions_batch(self, joints_deg: np.ndarray) -> np.ndarray:
         """Tool points (N,3) in mm."""
         if self._native is not None:
