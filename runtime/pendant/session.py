@@ -79,6 +79,8 @@ class Session:
         self._jog: _Jog | None = None
         self._goal: tuple[np.ndarray, float] | None = None
         self._interpreter: Any = None
+        self._continue = threading.Event()  # the operator pressed Continue at a WAIT <= 0 (RoboDK's Pause(-1))
+        self.paused = False
         self._closed = threading.Event()
         self.gate.manual = True
         self._watchdog = threading.Thread(target=self._watch, name="pendant-watchdog", daemon=True)
@@ -100,6 +102,7 @@ class Session:
                 "euler_deg": [round(float(v), 2) for v in euler],
                 "program": self.program_name, "program_runs": self.program_runs, "looping": self.looping,
                 "track_colour": self.track_colour,
+                "paused": self.paused,
                 "last_stop": self.last_stop,
                 "servo_commands": self.arm.driver.moves,
                 "last_servo_command_t": self.arm.driver.last_move_t,
@@ -364,7 +367,7 @@ class Session:
         def body():
             while True:
                 interpreter = Interpreter(program, self.gate, io=self.arm.io, vision=self.vision,
-                                          on_event=None)
+                                          on_event=None, operator_continue=self._wait_for_continue)
                 with self._lock:
                     self._interpreter = interpreter
                     if self._halt_reason is not None:
@@ -381,6 +384,29 @@ class Session:
         def setup():
             self.looping = loop
         self._start(RUNNING, AUTOMATIC, body, owner=client, heartbeat=False, setup=setup)
+
+    def _wait_for_continue(self) -> None:
+        """A program's WAIT <= 0: hold still until the operator presses Continue (or Stop)."""
+        with self._lock:
+            self._continue.clear()
+            self.paused, before = True, self.reason
+            self.reason = "paused by the program: press Continue"
+        try:
+            while not self._continue.wait(0.02):
+                if self._halt_reason is not None:
+                    raise Stopped(self._halt_reason)
+        finally:
+            with self._lock:
+                self.paused = False
+                if self.reason.startswith("paused"):
+                    self.reason = before
+
+    def continue_program(self) -> None:
+        """The operator's Continue for a paused program."""
+        with self._lock:
+            if not self.paused:
+                raise Busy("no program is waiting for the operator")
+            self._continue.set()
 
     # ------------------------------------------------------------------ tracking
     def track(self, client: str, colour: str) -> None:

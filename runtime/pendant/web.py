@@ -151,7 +151,7 @@ def create_app(session: Session, token: str | None = None, loopback_hosts: set[s
         return JSONResponse(session.snapshot())
 
     async def command(request: Request) -> Response:
-        """The WebSocket's messages over HTTP, for scripts: stop, reset, move, jog, release, heartbeat."""
+        """The WebSocket's messages over HTTP, for scripts: stop, reset, continue, move, jog, release, heartbeat."""
         body = await _json(request)
         body["type"] = request.path_params["name"]
         _dispatch(session, _client(body), body)
@@ -233,6 +233,8 @@ def _dispatch(session: Session, client: str, message: dict) -> None:
                         None if gripper is None else float(gripper))
     elif kind == "reset":
         session.reset_fault()
+    elif kind == "continue":
+        session.continue_program()
     else:
         raise ValueError(f"unknown command {kind!r}")
 

@@ -153,6 +153,7 @@ function render(s) {
     });
   }
   $("run").disabled = auto || !s.program;
+  $("continue").hidden = !s.paused;
   $("program-info").textContent = s.program ? `${s.program}${s.program_runs ? `: ${s.program_runs} run(s) done` : ""}` : "no program loaded";
   drawOverlay(s);
 }
@@ -192,6 +193,7 @@ $("stop").addEventListener("pointerdown", stopNow);
 $("stop").addEventListener("click", (e) => { if (e.detail === 0) stopNow(); });  // keyboard activation
 document.addEventListener("keydown", (e) => { if (e.key === "Escape") stopNow(); });
 
+$("continue").addEventListener("click", () => api("/api/continue", {}).catch(showError));
 $("track").addEventListener("click", () => api("/api/track", { colour: $("track-colour").value }).catch(showError));
 
 async function refreshTargets(list) {
