@@ -103,6 +103,29 @@ def _joints_text(draw, model) -> str:
     return "J(" + ", ".join(f"{v:.3f}" for v in values) + ")"
 
 
+_SAFE_TEXTS: list[tuple[str, str]] = []
+
+
+def safe_target_texts(model, kin) -> list[tuple[str, str]]:
+    """(J(...), P(...)) pairs of poses the arm may take (limits, table plane, base), so that runs get far."""
+    if not _SAFE_TEXTS:
+        from runtime.motion.checks import pose_problems
+        rng = np.random.default_rng(23)
+        while len(_SAFE_TEXTS) < 30:
+            q = np.round(rng.uniform(model.lower_deg, model.upper_deg), 3)
+            if pose_problems(kin, q):
+                continue
+            x, y, z = kin.fk(q)[:3, 3]
+            ik = kin.ik_pose(kin.fk(q))
+            pose = f"P({x:.3f}, {y:.3f}, {z:.3f}, {ik.pitch_deg:.3f}, {ik.roll_deg:.3f})"
+            try:
+                assemble(f"MOVL {pose}", model, kin)
+            except AssemblyError:
+                continue
+            _SAFE_TEXTS.append(("J(" + ", ".join(f"{v:.3f}" for v in q) + ")", pose))
+    return _SAFE_TEXTS
+
+
 def _mnemonic(draw, name: str) -> str:
     """Mnemonics and keywords are case-insensitive."""
     return draw(st.sampled_from([name, name.lower(), name.capitalize()]))
@@ -120,16 +143,24 @@ class _Names:
 
 
 @st.composite
-def rasm_programs(draw, model, kin, max_statements: int = 25, motion_only: bool = False) -> str:
-    """A valid RASM program: every opcode of isa.SPECS, the sugar, directives, labels and subprograms."""
+def rasm_programs(draw, model, kin, max_statements: int = 25, motion_only: bool = False, safe: bool = False) -> str:
+    """A valid RASM program: every opcode of isa.SPECS, the sugar, directives, labels and subprograms.
+    `safe`: targets are poses the arm may take (moves between them may still be refused)."""
     names = _Names(draw)
     poses = reachable_poses(model, kin)
+    if safe:
+        pairs = safe_target_texts(model, kin)
+        poses = [pose for _, pose in pairs]
+        _joints = [joints for joints, _ in pairs]
+        joints_text = lambda draw, model: draw(st.sampled_from(_joints))  # noqa: E731
+    else:
+        joints_text = _joints_text
     out: list[str] = []
     if draw(st.booleans()):
         out.append("; generated program")
     for i in range(draw(st.integers(0, 4))):
         names.targets.append(f"t_{i}")
-        literal = _joints_text(draw, model) if draw(st.booleans()) else draw(st.sampled_from(poses))
+        literal = joints_text(draw, model) if draw(st.booleans()) else draw(st.sampled_from(poses))
         out.append(f".target t_{i} {literal}")
     for v in names.vars:
         if draw(st.booleans()):
@@ -144,7 +175,7 @@ def rasm_programs(draw, model, kin, max_statements: int = 25, motion_only: bool 
         choice = draw(st.integers(0, 2))
         if choice == 0 and names.targets:
             return draw(st.sampled_from(names.targets))
-        return _joints_text(draw, model) if choice == 1 else draw(st.sampled_from(poses))
+        return joints_text(draw, model) if choice == 1 else draw(st.sampled_from(poses))
 
     def instruction() -> str:
         ops = [isa.Op.MOVJ, isa.Op.MOVL, isa.Op.MOVC, isa.Op.SPEED, isa.Op.GRIP, isa.Op.WAIT] if motion_only \
