@@ -268,7 +268,7 @@ class _Reader:
         self.post_var = name
         try:
             args = [_literal(a, self.pose_names) for a in call.args[:3]]
-        except NotLiteral:
+        except (NotLiteral, RecursionError):
             args = []
         if len(args) >= 2 and isinstance(args[1], str):
             self.program.robot_name = args[1]
@@ -283,7 +283,7 @@ class _Reader:
     def _attribute(self, attr: str, value: ast.AST, stmt: ast.stmt) -> None:
         try:
             name = _literal(value, self.pose_names)
-        except NotLiteral:
+        except (NotLiteral, RecursionError):
             name = None
         self._attribute_value(attr, name, stmt.lineno)
 
@@ -325,6 +325,10 @@ class _Reader:
             return
         except ValueError as exc:
             self._add(Unsupported(f"{name}: {exc}", ERROR, line, name))
+            return
+        except RecursionError:  # ast.parse takes a few thousand nested operators that _literal cannot
+            self._add(Unsupported(f"{name}: an argument is nested too deeply; this call is not converted", ERROR,
+                                  line, name))
             return
         self._dispatch(name, args, line)
 

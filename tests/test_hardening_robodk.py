@@ -209,6 +209,8 @@ REGRESSIONS = [
     # speeds RASM cannot write: 1e-50 was emitted as SPEED 0, 1e39 beyond float32; postproc said valid
     "r.setSpeed(1e-50)",
     "r.setAccelerationJoints(1e39)",
+    # 3000 unary minus signs: ast.parse takes them, the literal reader's recursion did not (RecursionError)
+    "r.Pause(" + "-" * 3000 + "1)",
 ]
 
 
@@ -232,3 +234,27 @@ def test_a_long_program_name_makes_a_label_the_binary_holds(model, kin):
             f"r.MoveJ(None,[0,0,0,-90,0],None)\nr.ProgFinish('{name}')\n")
     result, _ = convert_text(text, model, kin)
     assert result.errors == 0 and "CALL a" in result.rasm
+
+
+# ---- end to end: the command a user runs ---------------------------------------------------------------------
+@examples(4)
+@given(data=st.data())
+def test_postproc_exit_codes_and_untouched_output(model, kin, data, tmp_path_factory):
+    """Exit 0 writes the RASM; exit 1 (a check fails) and exit 2 (unreadable) leave an existing output alone."""
+    from conftest import run_cmd
+    raw = data.draw(broken_robodk_programs(model, kin))
+    folder = tmp_path_factory.mktemp("post")
+    (folder / "prog.py").write_bytes(raw)
+    out = folder / "job.rasm"
+    out.write_text("; the previous job\n")
+    r = run_cmd("postproc", "prog.py", "-o", out, "-q", cwd=folder, timeout=60)
+    assert r.returncode in (0, 1, 2) and "Traceback" not in r.stderr, r.stderr
+    lines = [line for line in r.stderr.splitlines() if line.strip()]
+    assert all(DIAGNOSTIC.match(line.replace("prog.py", "t.py", 1)) or line.startswith("postproc: ")
+               for line in lines), r.stderr
+    if r.returncode == 0:
+        assemble(out.read_text(), model, kin)
+    else:
+        assert out.read_text() == "; the previous job\n"
+    assert not (folder / "pwned").exists()
+    assert sorted(p.name for p in folder.iterdir()) == ["job.rasm", "prog.py"]
