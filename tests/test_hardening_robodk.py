@@ -209,8 +209,6 @@ REGRESSIONS = [
     # speeds RASM cannot write: 1e-50 was emitted as SPEED 0, 1e39 beyond float32; postproc said valid
     "r.setSpeed(1e-50)",
     "r.setAccelerationJoints(1e39)",
-    # 3000 unary minus signs: ast.parse takes them, the literal reader's recursion did not (RecursionError)
-    "r.Pause(" + "-" * 3000 + "1)",
 ]
 
 
@@ -258,3 +256,16 @@ def test_postproc_exit_codes_and_untouched_output(model, kin, data, tmp_path_fac
         assert out.read_text() == "; the previous job\n"
     assert not (folder / "pwned").exists()
     assert sorted(p.name for p in folder.iterdir()) == ["job.rasm", "prog.py"]
+
+
+def test_arguments_nested_deeper_than_the_reader_recurses(model, kin):
+    # r.Pause(---...1): ast.parse takes more unary minus signs than the literal reader could recurse
+    # through (RecursionError, an internal error); how many depends on the stack, so try several depths
+    on_the_line = 0
+    for depth in (600, 900, 1500, 2500, 3000):
+        text = HEAD + "r.Pause(" + "-" * depth + "1)\nr.ProgFinish(r\"\"\"Main\"\"\")\n"
+        result, error = convert_text(text, model, kin)  # a whole-file refusal (exit 2) is fine as well
+        if error is None:
+            assert [d.line for d in result.diagnostics() if d.severity == "error"] in ([], [4])  # [] is Pause(1)
+            on_the_line += "nested too deeply" in str([d.message for d in result.diagnostics()])
+    assert on_the_line, "no depth reached the literal reader's limit"
