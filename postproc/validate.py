@@ -190,8 +190,8 @@ def _check_output(ins: SetOutput, v: Validation) -> None:
         v.add(ins, ERROR, f"gripper output takes 1 (close) or 0 (open), not {value}")
     elif sig == 1 and not (0 <= value <= 0xFFFFFF):
         v.add(ins, ERROR, f"LED output takes 0, 1 or a colour 0xRRGGBB, not {value}")
-    elif sig == 2 and not (0 <= value <= 255):
-        v.add(ins, ERROR, f"buzzer output takes tenths of a second (0..255), not {value}")
+    elif sig == 2 and not (0 <= value <= 50):  # the board's limit (runtime.motor.registers)
+        v.add(ins, ERROR, f"buzzer output takes tenths of a second (0..50), not {value}")
     else:
         v.signals[id(ins)] = (sig, value)
 

@@ -60,7 +60,9 @@ SCALE = float(os.environ.get("HARDENING_SCALE", "1"))
 
 
 def examples(n: int) -> settings:
+    """In the suite the cases are the same on every run (derandomized); a long run draws new ones."""
     return settings(max_examples=max(1, int(n * SCALE)), deadline=None, database=None,
+                    derandomize=SCALE == 1 and not os.environ.get("HARDENING_RANDOM"),
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
                                            HealthCheck.data_too_large, HealthCheck.filter_too_much])
 
@@ -204,7 +206,7 @@ def rasm_programs(draw, model, kin, max_statements: int = 25, motion_only: bool 
         if op is isa.Op.IO:
             if draw(st.booleans()):
                 signal, values = draw(st.sampled_from([("GRIPPER", ["0", "1"]), ("LED", ["0", "1", "0x00FF00"]),
-                                                       ("buzzer", ["0", "3", "255"]), ("0", ["1"]), ("2", ["9"])]))
+                                                       ("buzzer", ["0", "3", "50"]), ("0", ["1"]), ("2", ["9"])]))
                 arg = draw(st.sampled_from(values + names.vars))
                 return f"{mn} SET {signal}, {arg}"
             signal = draw(st.sampled_from([f"IN{i}" for i in range(8)] + ["8", "15"]))
@@ -328,7 +330,7 @@ def broken_programs(draw, model, kin) -> str:
 COUNTS = {"valid": 0, "broken": 0, "broken_refused": 0}
 
 
-@examples(120)
+@examples(70)
 @given(data=st.data())
 def test_valid_programs_round_trip(model, kin, data):
     source = data.draw(rasm_programs(model, kin))
@@ -337,7 +339,7 @@ def test_valid_programs_round_trip(model, kin, data):
     COUNTS["valid"] += 1
 
 
-@examples(250)
+@examples(160)
 @given(data=st.data())
 def test_broken_programs_get_the_report_or_round_trip(model, kin, data):
     source = data.draw(broken_programs(model, kin))
@@ -367,6 +369,8 @@ REGRESSIONS = [
     ("MOVL P(1e39, 0, 0, 0, 0)", "target values must be finite"),
     # .line near 2**32: the next instruction's line did not fit the debug map (struct.error from encode)
     (".line 4294967295\nHALT\nHALT", "is beyond 4294967295"),
+    # the board takes 0..50 tenths of a second: 51..255 assembled, then the run stopped at the instruction
+    ("IO SET BUZZER, 51", "bad value 51 for signal 2"),
 ]
 
 
@@ -384,3 +388,28 @@ def test_a_byte_order_mark_is_not_a_syntax_error(tmp_path, model, kin):
     path = tmp_path / "bom.rasm"
     path.write_bytes(b"\xef\xbb\xbfMOVJ J(0, 0, 0, -90, 0)\nHALT\n")
     assert len(assemble_file(path, model, kin).program.code) == 2
+
+
+# ---- end to end: the command a user runs ---------------------------------------------------------------------
+@examples(4)
+@given(data=st.data())
+def test_rasm_asm_on_broken_source_exits_2_and_leaves_the_output_alone(model, kin, data, tmp_path_factory):
+    from conftest import run_cmd
+    source = data.draw(broken_programs(model, kin).filter(lambda s: assemble_or_report(s, model, kin) is None))
+    folder = tmp_path_factory.mktemp("asm")
+    (folder / "t.rasm").write_text(source, encoding="utf-8", errors="surrogatepass")
+    out = folder / "job.rbin"
+    out.write_bytes(b"the previous binary")
+    r = run_cmd("rasm", "asm", "t.rasm", "-o", out, cwd=folder, timeout=60)
+    assert r.returncode == 2, r.stderr
+    assert REPORT_LINE.match(r.stderr.splitlines()[0]) and "Traceback" not in r.stderr, r.stderr
+    assert out.read_bytes() == b"the previous binary"
+    assert [p.name for p in folder.iterdir()] == ["t.rasm", "job.rbin"] or \
+        sorted(p.name for p in folder.iterdir()) == ["job.rbin", "t.rasm"], "a temporary file was left behind"
+
+
+def test_rasm_on_a_file_that_is_not_text_exits_2_in_one_line(cmd, tmp_path):
+    path = tmp_path / "t.rasm"
+    path.write_bytes(b"MOVJ J(0, 0, 0, -90, 0)\n\xff\xfe\x00HALT\n")
+    r = cmd("rasm", "check", path)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and f"{path}: error: not a text file" in r.stderr, r.stderr

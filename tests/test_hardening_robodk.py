@@ -209,6 +209,8 @@ REGRESSIONS = [
     # speeds RASM cannot write: 1e-50 was emitted as SPEED 0, 1e39 beyond float32; postproc said valid
     "r.setSpeed(1e-50)",
     "r.setAccelerationJoints(1e39)",
+    # setDO(2, 100) passed as valid, but the board takes 0..50 tenths: the run stopped there with exit 1
+    "r.setDO(2,100)",
 ]
 
 

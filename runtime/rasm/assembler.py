@@ -21,6 +21,7 @@ from .parser import Line, Operand, Statement, Word, parse
 
 
 FLOAT32_MAX = 3.4028234663852886e38  # targets and speeds are stored as float32
+BUZZER_MAX_TENTHS = 50  # what the kit's board takes (runtime.motor.registers), so the run does not refuse it
 
 
 @dataclass(frozen=True)
@@ -445,7 +446,7 @@ class _Assembler:
     def check_signal_value(self, ln: int, word: Word, signal: int, value: float, mode: IOMode) -> None:
         ok = value.is_integer() and (
             value in (0, 1) if signal == isa.SIGNAL_NAMES["GRIPPER"] or mode is IOMode.WAIT else
-            0 <= value <= 0xFFFFFF if signal == isa.SIGNAL_NAMES["LED"] else 0 <= value <= 255)
+            0 <= value <= 0xFFFFFF if signal == isa.SIGNAL_NAMES["LED"] else 0 <= value <= BUZZER_MAX_TENTHS)
         if not ok:
             self.error(ln, word.col, f"bad value {word.text} for signal {signal} (see the signal table)")
 
