@@ -17,7 +17,7 @@ import atheris
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import seeds  # noqa: E402
 
-with atheris.instrument_imports():
+with atheris.instrument_imports(include=["runtime", "robot_description"]):  # ours, not numpy or lark
     from robot_description import load
     from runtime.kinematics import Kinematics
     from runtime.rasm.assembler import AssemblyError, assemble

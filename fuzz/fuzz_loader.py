@@ -18,7 +18,7 @@ import atheris
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import seeds  # noqa: E402
 
-with atheris.instrument_imports():
+with atheris.instrument_imports(include=["runtime", "robot_description"]):  # ours, not numpy or lark
     from robot_description import load
     from runtime.errors import UserError
     from runtime.interpreter import Interpreter

@@ -27,16 +27,15 @@ def rbin_seeds() -> list[bytes]:
 
 
 def with_corpus(argv: list[str], name: str, seeds: list[bytes]) -> list[str]:
-    """argv with a corpus directory (seeded when new) unless the command line names one."""
-    if any(not a.startswith("-") for a in argv[1:]):
-        return argv
-    folder = CORPUS / name
+    """argv with a corpus directory: the first one the command line names, else fuzz/corpus/NAME; seeded
+    with the samples when empty."""
+    named = [a for a in argv[1:] if not a.startswith("-")]
+    folder = Path(named[0]) if named else CORPUS / name
     folder.mkdir(parents=True, exist_ok=True)
-    for seed in seeds:
-        path = folder / hashlib.sha1(seed).hexdigest()
-        if not path.exists():
-            path.write_bytes(seed)
-    return [*argv, str(folder)]
+    if not any(folder.iterdir()):
+        for seed in seeds:
+            (folder / hashlib.sha1(seed).hexdigest()).write_bytes(seed)
+    return argv if named else [*argv, str(folder)]
 
 
 if __name__ == "__main__":

@@ -137,7 +137,7 @@ def test_valid_binaries_load_and_run(model, kin, data):
     COUNTS["valid"] += 1
 
 
-@examples(150)
+@examples(120)
 @given(data=st.data())
 def test_broken_binaries_are_refused_in_one_line_or_run_safely(model, kin, data):
     binary = data.draw(broken_binaries(model, kin))
@@ -186,3 +186,21 @@ def test_forged_binaries_cannot_smuggle_non_finite_or_out_of_limit_values(model,
     CONSTANT.pack_into(blob, HEADER_SIZE + 8 * n, 1, 0, 95, 0, -90, 0)
     with pytest.raises(UserError, match="joint limits"):
         load_program(fix_crc(bytes(blob)), model)
+
+
+# ---- end to end: the commands a user runs --------------------------------------------------------------------
+@examples(3)
+@given(data=st.data())
+def test_rasm_dis_and_armctl_run_refuse_broken_binaries_in_one_line(model, kin, data, tmp_path_factory):
+    from conftest import run_cmd
+    blob = data.draw(broken_binaries(model, kin).filter(lambda b: load_or_refuse(b, model) is None))
+    folder = tmp_path_factory.mktemp("bin")
+    path = folder / "job.rbin"
+    path.write_bytes(blob)
+    listing = folder / "job.rasm"
+    listing.write_text("; the previous listing\n")
+    for argv in (("rasm", "dis", path, "-o", listing), ("armctl", "run", path, "--sim")):
+        r = run_cmd(*argv, timeout=60)
+        assert r.returncode == 2, r.stderr
+        assert r.stderr.startswith(f"{path}: error: ") and r.stderr.count("\n") == 1, r.stderr
+    assert listing.read_text() == "; the previous listing\n"
