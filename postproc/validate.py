@@ -428,8 +428,11 @@ def _check_paths(kin, options, v, seg: _Segments, progress) -> None:
         return
     kinds = np.array(seg.kind)
     start, via, end = (np.array(x, dtype=np.float64) for x in (seg.start, seg.via, seg.end))
-    joint_moves = np.flatnonzero(kinds == "J")
-    cart_moves = np.flatnonzero(kinds != "J")
+    # joints beyond any limit (j1 = 1e39 in a target list) are an error of the target already; sampling
+    # the path to them, a sample per degree, would not end
+    sane = np.max(np.abs(np.stack([start, via, end])), axis=(0, 2)) <= 720.0
+    joint_moves = np.flatnonzero((kinds == "J") & sane)
+    cart_moves = np.flatnonzero((kinds != "J") & sane)
     total = len(kinds)
     done = 0
     for chunk in _chunks(joint_moves, np.max(np.abs(end[joint_moves] - start[joint_moves]), axis=1)

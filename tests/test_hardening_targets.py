@@ -198,3 +198,32 @@ def test_speeds_rasm_cannot_write_are_errors(model, kin):
     # a speed of 1e-50 was written as SPEED 0, which the assembler refuses, while postproc said valid
     result, _ = convert_list('[{"joints": [0, 0, 0, -90, 0], "speed": 1e-50}]', "json", model, kin)
     assert result.errors == 1
+
+
+# ---- end to end: the command a user runs ---------------------------------------------------------------------
+@examples(4)
+@given(data=st.data(), fmt=st.sampled_from(["csv", "json"]))
+def test_postproc_on_broken_lists_leaves_the_output_alone(model, kin, data, fmt, tmp_path_factory):
+    from conftest import run_cmd
+    text = data.draw(broken_csv(model, kin) if fmt == "csv" else broken_json(model, kin))
+    folder = tmp_path_factory.mktemp("list")
+    (folder / f"t.{fmt}").write_text(text, encoding="utf-8", errors="surrogatepass")
+    out = folder / "job.rasm"
+    out.write_text("; the previous job\n")
+    r = run_cmd("postproc", f"t.{fmt}", "--format", fmt, "-o", out, "-q", cwd=folder, timeout=60)
+    assert r.returncode in (0, 1, 2) and "Traceback" not in r.stderr, r.stderr
+    if r.returncode == 2:
+        assert r.stderr.startswith(f"t.{fmt}") and r.stderr.count("\n") == 1, r.stderr
+    if r.returncode:
+        assert out.read_text() == "; the previous job\n"
+    else:
+        assemble(out.read_text(), model, kin)
+
+
+@pytest.mark.parametrize("j1", ["1e39", "1e9"])
+def test_a_joint_far_beyond_its_limit_is_an_error_not_a_huge_path(j1, model, kin):
+    # j1 = 1e39 made the path check ask numpy for 1e39 samples (ValueError); 1e9 would have run for ages
+    text = f"j1,j2,j3,j4,j5\n{j1},0,0,-90,0\n0,0,0,-90,0\n"
+    result, error = convert_list(text, "csv", model, kin)
+    assert error is None and result.errors >= 1
+    assert any("joint1" in d.message and d.line == 2 for d in result.diagnostics())
