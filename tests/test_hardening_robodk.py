@@ -211,6 +211,8 @@ REGRESSIONS = [
     "r.setAccelerationJoints(1e39)",
     # setDO(2, 100) passed as valid, but the board takes 0..50 tenths: the run stopped there with exit 1
     "r.setDO(2,100)",
+    # joints far beyond the limits: the path check sampled a degree at a time (1e39: ValueError from numpy)
+    "r.MoveJ(None,[1e39,0,0,-90,0],None)",
 ]
 
 
