@@ -74,10 +74,7 @@ def run_with_faults(source: str, model, kin, inject):
     from runtime.arm import open_arm
     program = load_program(assemble(source, model, kin, filename="t.rasm").to_bytes(), model)
     t0 = time.monotonic()
-    try:
-        arm = open_arm(sim=True, realtime=False, model=model, inputs={8: 1})
-    except RobotFault as exc:  # (only when a fault is injected before open_arm's reads: not here)
-        raise AssertionError(exc)
+    arm = open_arm(sim=True, realtime=False, model=model, inputs={8: 1})  # faults come after its reads
     sim = arm.driver.bus
     inject(arm, sim)
     outcome = None
@@ -92,7 +89,7 @@ def run_with_faults(source: str, model, kin, inject):
 def assert_stopped_safely(arm, sim, outcome) -> None:
     assert isinstance(outcome, RobotFault), outcome
     text = str(outcome)
-    assert "\n" not in text and "errno" in text or "did not answer" in text, text
+    assert "\n" not in text and ("errno" in text or "did not answer" in text), text
     assert sim.log[-1].error is not None, "something was sent after the failure"
     before = sim.transactions
     with pytest.raises(RobotFault, match="refusing to command a board that failed"):
@@ -118,7 +115,7 @@ def test_random_remote_io_errors_are_retried_or_stop_safely(model, kin, data):
     arm.close()
     assert not sim.violations
     check_transactions(sim.log)
-    check_commanded(kin, [tx for tx in sim.log])
+    check_commanded(kin, sim.log)
     COUNTS["runs"] += 1
     if isinstance(outcome, RobotFault):
         COUNTS["faults"] += 1

@@ -404,8 +404,7 @@ def test_rasm_asm_on_broken_source_exits_2_and_leaves_the_output_alone(model, ki
     assert r.returncode == 2, r.stderr
     assert REPORT_LINE.match(r.stderr.splitlines()[0]) and "Traceback" not in r.stderr, r.stderr
     assert out.read_bytes() == b"the previous binary"
-    assert [p.name for p in folder.iterdir()] == ["t.rasm", "job.rbin"] or \
-        sorted(p.name for p in folder.iterdir()) == ["job.rbin", "t.rasm"], "a temporary file was left behind"
+    assert sorted(p.name for p in folder.iterdir()) == ["job.rbin", "t.rasm"], "a temporary file was left behind"
 
 
 def test_rasm_on_a_file_that_is_not_text_exits_2_in_one_line(cmd, tmp_path):
