@@ -7,6 +7,8 @@ Every problem is collected; the caller gets all of them at once.
 """
 from __future__ import annotations
 
+import difflib
+
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -117,6 +119,7 @@ class _Assembler:
         self.code: list[_Pending] = []
         self.vars: dict[str, int] = {}
         self.var_sites: dict[str, tuple[int, int]] = {}
+        self.declared: set[str] = set()  # named by .var: reading them unset is intended
         self.labels: dict[str, _Label] = {}
         self.label_order: list[_Label] = []
         self.targets: dict[str, tuple[Constant, int, int]] = {}
@@ -583,6 +586,7 @@ class _Assembler:
                 self.error(ln, st.col, ".var takes one variable name")
                 return
             self.variable(ops[0].words[0], ln)
+            self.declared.add(ops[0].words[0].text)
         elif name == ".sub":
             if len(ops) != 1 or len(ops[0].words) != 1 or ops[0].words[0].kind != "name":
                 self.error(ln, st.col, ".sub takes one name")
@@ -785,6 +789,35 @@ def _successors(pc: int, record, n: int) -> list[int]:
     return [pc + 1]
 
 
+_WRITES = (Op.MOV, Op.ADD, Op.SUB, Op.MUL)
+
+
+def _unset_variables(asm: _Assembler, code) -> None:
+    """Warn where a variable is read but nothing ever sets it: it is always 0, and most often a typo
+    (GRIP CLSOE would close the gripper to 0 degrees)."""
+    written: set[int] = set()
+    for op, mode, x, _y, _z in code:
+        if op in _WRITES:
+            written.add(x)
+        elif op == Op.TRACK:
+            written.update(range(x, x + len(isa.TRACK_FIELDS) + 1))
+    names = {slot: name for name, slot in asm.vars.items()}
+    declared = {asm.vars[n] for n in asm.declared if n in asm.vars}
+    warned: set[int] = set()
+    for pc, (op, mode, _x, y, z) in enumerate(code):
+        _, ky, kz = isa.split_mode(mode)
+        for kind, slot in ((ky, y), (kz, z)):
+            if kind != Kind.VAR or slot in written or slot in declared or slot in warned:
+                continue
+            warned.add(slot)
+            name = names[slot]
+            hint = difflib.get_close_matches(name.upper(), sorted(isa.RESERVED | set(isa.SIGNAL_NAMES)), n=1)
+            hint += difflib.get_close_matches(name, [n for n in asm.vars if asm.vars[n] in written], n=1)
+            line, col = asm.var_sites.get(name, (asm.code[pc].line, asm.code[pc].col))
+            asm.warn(line, col, f"variable '{name}' is read but never set, so it is always 0"
+                     + (f" (did you mean {hint[0]}?)" if hint else "; declare it with .var if that is meant"))
+
+
 def _warnings(asm: _Assembler, code, used_targets: set[str]) -> None:
     for label in asm.label_order:
         if label.pc is not None and not label.used:
@@ -793,6 +826,7 @@ def _warnings(asm: _Assembler, code, used_targets: set[str]) -> None:
     for name, (_const, line, col) in asm.targets.items():
         if name not in used_targets:
             asm.warn(line, col, f"target '{name}' is never used")
+    _unset_variables(asm, code)
     if any(d.severity == "error" for d in asm.diags):
         return
     n = len(code)
