@@ -122,9 +122,15 @@ def test_view_serves_the_live_arm_and_leaves_no_server(binary):
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.communicate(timeout=15)
-    time.sleep(0.5)
-    with pytest.raises(OSError):
-        socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+    deadline = time.monotonic() + 10  # the server process is ours: it must go, however loaded the machine
+    while time.monotonic() < deadline:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+        except OSError:
+            break
+        time.sleep(0.2)
+    else:
+        pytest.fail(f"the live view still listens on {port} after the run ended")
 
 
 def test_track_sample_runs_with_the_simulated_wrist_camera(cmd, tmp_path):
@@ -147,3 +153,31 @@ def test_written_files_respect_the_umask(tmp_path):
     finally:
         os.umask(old)
     assert (tmp_path / "f.txt").stat().st_mode & 0o777 == 0o640
+
+
+def test_wait_zero_pauses_for_enter_on_a_terminal(tmp_path):
+    import os
+    src, out = tmp_path / "w.rasm", tmp_path / "w.rbin"
+    src.write_text("MOVJ J(10, 0, 0, -90, 0)\nWAIT 0\nMOVJ J(-10, 0, 0, -90, 0)\nHALT\n")
+    assert subprocess.run([str(BIN / "rasm"), "asm", str(src), "-o", str(out)]).returncode == 0
+    master, slave = os.openpty()
+    proc = subprocess.Popen([str(BIN / "armctl"), "run", str(out), "--sim", "--json"], stdin=slave,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    os.close(slave)
+    try:
+        line = proc.stderr.readline()
+        assert "paused for the operator: press Enter" in line
+        time.sleep(0.5)
+        assert proc.poll() is None  # still waiting
+        os.write(master, b"\n")
+        stdout, _ = proc.communicate(timeout=20)
+    finally:
+        os.close(master)
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0 and json.loads(stdout)["joints_deg"][0] == pytest.approx(-10)
+
+
+def test_bad_input_signal_is_a_usage_error(cmd, binary):
+    r = cmd("armctl", "run", binary, "--sim", "--input", "3=1")
+    assert r.returncode == 2 and "8..15" in r.stderr and "internal error" not in r.stderr

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from ..cliutil import ArgumentParser, port_number
 from ..errors import UserError
+from ..robot import FIRST_INPUT, LAST_INPUT
 
 EXIT_FAULT = 3  # the arm stopped on a fault (bus errors, a refused move)
 
@@ -48,9 +49,12 @@ def _parse_inputs(items: list[str]) -> dict[int, int]:
     for item in items:
         name, _, value = item.partition("=")
         try:
-            inputs[int(name)] = int(value, 0)
+            number, level = int(name), int(value, 0)
         except ValueError:
             raise UserError(f"--input takes N=V with whole numbers, not {item!r}") from None
+        if not FIRST_INPUT <= number <= LAST_INPUT:
+            raise UserError(f"--input {item}: inputs are {FIRST_INPUT}..{LAST_INPUT}")
+        inputs[number] = level
     return inputs
 
 
@@ -76,6 +80,36 @@ class _TraceFile:
             self._fh.close()
             os.replace(self._tmp, self.path)
             self._fh = None
+
+
+class _Operator:
+    """WAIT 0 (RoboDK's Pause(-1)) pauses for the operator: Enter on a terminal, or SIGUSR1
+    (`kill -USR1 PID`, e.g. over SSH). A simulated run without a terminal has no operator, so it goes on."""
+
+    def __init__(self, program, sim: bool, stopped):
+        import threading
+        self.program, self.sim, self.stopped = program, sim, stopped
+        self.tty = sys.stdin is not None and sys.stdin.isatty()
+        self._go = threading.Event()
+
+    def proceed(self) -> None:
+        self._go.set()
+
+    def wait(self) -> None:
+        import select
+        from ..robot import Stopped
+        if self.sim and not self.tty:
+            print("armctl: WAIT 0: pause for the operator (a simulated run goes on)", file=sys.stderr)
+            return
+        how = "press Enter" if self.tty else f"send SIGUSR1 (kill -USR1 {os.getpid()})"
+        print(f"armctl: paused for the operator: {how} to continue, Ctrl-C to stop", file=sys.stderr, flush=True)
+        self._go.clear()
+        while not self._go.wait(0.05):
+            if self.stopped():
+                raise Stopped("stop requested while paused")
+            if self.tty and select.select([sys.stdin], [], [], 0)[0]:
+                sys.stdin.readline()
+                return
 
 
 class _LazyVision:
@@ -158,11 +192,14 @@ def run(args) -> int:
         if state["interp"] is not None:
             state["interp"].request_stop()
 
+    operator = _Operator(program, sim=args.sim, stopped=lambda: state["signal"] is not None)
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous[signal.SIGUSR1] = signal.signal(signal.SIGUSR1, lambda *_: operator.proceed())
     executed, loops, stopped, error = 0, 0, False, None
     try:
         while True:
-            interp = Interpreter(program, arm.gate, io=arm.io, vision=vision, on_event=trace.write)
+            interp = Interpreter(program, arm.gate, io=arm.io, vision=vision, on_event=trace.write,
+                                 operator_continue=operator.wait)
             state["interp"] = interp
             if state["signal"] is not None:
                 interp.request_stop()
