@@ -38,6 +38,15 @@ def _is_loopback(host: str) -> bool:
     return host in ("127.0.0.1", "localhost", "::1")
 
 
+def _listen(host: str, port: int):
+    import socket
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    try:
+        return socket.create_server((host, port), family=family, reuse_port=False)
+    except OSError as exc:
+        raise UserError(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None
+
+
 def _loopback_hosts(host: str, port: int) -> set[str]:
     names = {host, "localhost", "127.0.0.1"} if host in ("127.0.0.1", "localhost") else {host}
     return {f"{n}:{port}" for n in names} | ({"[::1]:%d" % port} if host == "::1" else set())
@@ -70,11 +79,13 @@ def run(args) -> int:
     from ..pendant.targets import TeachStore
     from ..pendant.web import create_app
 
+    listener = _listen(args.host, args.port)  # before the arm: a busy port must not look like a start
     model = load()
     store = TeachStore(data_dir / "targets.json", model)
     try:
         arm = build_arm(sim=args.sim, bus=1 if args.bus is None else args.bus, model=model)
     except (RobotFault, MotionRefused, OSError) as exc:
+        listener.close()
         raise UserError(str(exc), exit_code=EXIT_FAULT) from None
     camera, vision = open_camera(arm, sim=args.sim)
     session = Session(arm, store, data_dir / "programs", vision=vision, camera=camera)
@@ -89,8 +100,9 @@ def run(args) -> int:
     server = uvicorn.Server(uvicorn.Config(app, host=args.host, port=args.port, log_level="warning",
                                            ws_ping_interval=None, lifespan="off"))
     try:
-        server.run()
+        server.run(sockets=[listener])
     finally:
+        listener.close()
         session.close()
         if camera is not None:
             camera.close()
