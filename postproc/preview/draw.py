@@ -22,6 +22,10 @@ from .overlay import FailedPath, Marker
 from .scene import ArmGeometry, arm_geometry, gripper_closure
 from .visualizer import Scene
 
+# The view a user first sees: the arm's reach (about 0.3 m) fills the frame, from the front right.
+CAMERA_TARGET = (0.08, 0.0, 0.12)
+CAMERA_POSITION = (0.34, -0.40, 0.30)  # relative to the target, metres
+
 ROOT = "/meshcat"
 ROBOT = ROOT + "/robot/"
 PATH_RGBA = (0.1, 0.35, 0.95, 1.0)
@@ -119,7 +123,7 @@ def build(scene: Scene, model: RobotModel, trajectory: Trajectory, markers: Sequ
           failed: Sequence[Marker | FailedPath] = (), speed_factor: float = 1.0, play: bool = True) -> ArmGeometry:
     """The whole preview: everything static, then the animation of the arm along the trajectory."""
     kin = Kinematics(model)
-    scene.camera((0.42, -0.5, 0.36), (0.0, 0.0, 0.0))
+    scene.camera(CAMERA_POSITION, CAMERA_TARGET)
     draw_table(scene)
     arm = draw_arm(scene, model, trajectory.start_joints, trajectory.start_gripper)
     if trajectory.segments:

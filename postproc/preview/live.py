@@ -19,7 +19,7 @@ from robot_description import RobotModel, load
 from runtime.kinematics import Kinematics
 from runtime.motion.trajectory import Trajectory
 
-from .draw import PATH_RGBA, ROOT, build, draw_arm, draw_markers, draw_table, pose_arm
+from .draw import CAMERA_POSITION, CAMERA_TARGET, PATH_RGBA, ROOT, build, draw_arm, draw_markers, draw_table, pose_arm
 from .overlay import FailedPath, Marker
 from .visualizer import LiveSink, Scene, ViewerServer
 
@@ -96,7 +96,7 @@ class LiveView:
         self._follow: threading.Thread | None = None
         self._stop = threading.Event()
         scene = self._served.scene
-        scene.camera((0.42, -0.5, 0.36), (0.0, 0.0, 0.0))
+        scene.camera(CAMERA_POSITION, CAMERA_TARGET)
         draw_table(scene)
         self.arm = draw_arm(scene, self.model, self.model.home_deg, self.model.home_gripper_deg)
         draw_markers(scene, markers)
