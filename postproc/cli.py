@@ -94,7 +94,8 @@ def run(args) -> int:
         print(f"postproc: {summary}; nothing written (fix the errors, or use --allow-invalid)", file=sys.stderr)
     if args.preview or args.html:  # failures are drawn in red, so preview even an invalid program
         from .preview.command import preview_conversion
-        preview_conversion(result, html=args.html, serve=args.preview, port=args.port, speed=args.speed)
+        preview_conversion(result, html=args.html, serve=args.preview, port=args.port, speed=args.speed,
+                           rasm_name=str(output))
     return EXIT_INVALID if result.errors else 0
 
 

@@ -181,3 +181,8 @@ def test_wait_zero_pauses_for_enter_on_a_terminal(tmp_path):
 def test_bad_input_signal_is_a_usage_error(cmd, binary):
     r = cmd("armctl", "run", binary, "--sim", "--input", "3=1")
     assert r.returncode == 2 and "8..15" in r.stderr and "internal error" not in r.stderr
+
+
+def test_running_source_instead_of_a_binary_says_to_assemble(cmd):
+    r = cmd("armctl", "run", SAMPLE, "--sim")
+    assert r.returncode == 2 and "rasm asm" in r.stderr and len(r.stderr.strip().splitlines()) == 1

@@ -82,14 +82,14 @@ def _assembled(text: str, model, filename: str):
 
 
 def preview_conversion(result, html: str | None = None, serve: bool = False, port: int | None = None,
-                       speed: float = 1.0, model=None) -> None:
+                       speed: float = 1.0, model=None, rasm_name: str | None = None) -> None:
     """`postproc ... --preview` / `--html FILE`: preview a postproc.convert result (failures in red)."""
     from robot_description import load
 
     from .conversion import from_conversion
 
     model = model or load()
-    preview = from_conversion(result, model)
+    preview = from_conversion(result, model, rasm_name=rasm_name)
     show(preview.trajectory, preview.markers, preview.failed, html, port, speed, model, serve=serve)
 
 

@@ -43,10 +43,11 @@ def trajectory_of_rasm(rasm: str, model: RobotModel, filename: str = "<rasm>") -
     return simulate(program, model)
 
 
-def from_conversion(result, model: RobotModel, kin: Kinematics | None = None) -> PreviewInput:
-    """Trajectory, markers and failures of a postproc conversion result."""
+def from_conversion(result, model: RobotModel, kin: Kinematics | None = None,
+                    rasm_name: str | None = None) -> PreviewInput:
+    """Trajectory, markers and failures of a postproc conversion result (`rasm_name`: where its RASM went)."""
     kin = kin or Kinematics(model)
-    trajectory = trajectory_of_rasm(result.rasm, model, filename=result.program.file + ".rasm")
+    trajectory = trajectory_of_rasm(result.rasm, model, filename=rasm_name or result.program.file + ".rasm")
     markers, failed = overlay(result.program, result.validation, kin)
     return PreviewInput(trajectory, markers, failed)
 

@@ -158,6 +158,11 @@ def load_program(data: bytes | str | Path, model: RobotModel) -> LoadedProgram:
         raise UserError(str(exc), file=where, exit_code=EXIT_USAGE) from None
 
 
+def _looks_like_text(data: bytes) -> bool:
+    head = data[:256]
+    return bool(head) and all(b in b"\t\n\r" or 32 <= b < 127 for b in head)
+
+
 class _Bad(Exception):
     pass
 
@@ -169,7 +174,8 @@ def _load(data: bytes, model: RobotModel) -> LoadedProgram:
         raise _Bad(f"truncated: {len(data)} bytes, the header alone takes {HEADER_SIZE}")
     magic, version, flags, fingerprint, n, k, m, v, d, crc = HEADER.unpack_from(data)
     if magic != isa.MAGIC:
-        raise _Bad("not a RASM binary (bad magic)")
+        hint = "; it looks like RASM source: assemble it with `rasm asm`" if _looks_like_text(data) else ""
+        raise _Bad(f"not a RASM binary (bad magic){hint}")
     if version != isa.FORMAT_VERSION:
         raise _Bad(f"format version {version}, this runtime reads version {isa.FORMAT_VERSION}: "
                    "re-assemble the program with this rasm")
