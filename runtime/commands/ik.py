@@ -36,6 +36,7 @@ def run(args) -> int:
     if not result.solutions:
         print(f"no solution: {result.reason}")
         return 1
+    print("      J1        J2        J3        J4        J5   (deg)")
     for s in result.solutions:
         joints = "  ".join(f"{v:8.3f}" for v in s.joints_deg)
         branch = f"{'base flipped' if s.base_flipped else 'base front  '}  elbow {'up  ' if s.elbow_up else 'down'}"
