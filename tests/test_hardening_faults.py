@@ -24,7 +24,7 @@ from runtime.rasm.assembler import assemble
 from runtime.rasm.binary import load_program
 from runtime.robot import MotionRefused, RobotFault
 from test_hardening_rasm import BUDGET_S, examples, rasm_programs
-from test_hardening_runtime import SeesNothing, check_commanded
+from test_hardening_runtime import STEP_BUDGET, SeesNothing, check_commanded
 
 MOVE_REGISTERS = {R.MOVE_ALL.address} | {R.MOVE_ONE_BASE.address + s for s in R.SERVO_IDS}
 
@@ -79,7 +79,7 @@ def run_with_faults(source: str, model, kin, inject):
     inject(arm, sim)
     outcome = None
     try:
-        Interpreter(program, arm.gate, io=arm.io, vision=SeesNothing(), step_budget=3000).run()
+        Interpreter(program, arm.gate, io=arm.io, vision=SeesNothing(), step_budget=STEP_BUDGET).run()
     except (UserError, MotionRefused, RobotFault) as exc:
         outcome = exc
     assert time.monotonic() - t0 < BUDGET_S * 4, "the run took too long"

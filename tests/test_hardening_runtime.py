@@ -25,6 +25,7 @@ from test_hardening_rasm import BUDGET_S, examples, rasm_programs
 
 LIMIT_TOL_DEG = 0.25  # a raw step is about 0.08-0.1 deg: decoded angles may sit that far past a limit
 TABLE_TOL_MM = 1.0  # ... which moves a frame point by well under a millimetre
+STEP_BUDGET = 600  # an endless LOOP of moves ends here (planning a move takes a few ms), well within the time budget
 
 
 class SeesNothing:
@@ -69,7 +70,7 @@ def run_program(source: str, model, kin, **interp_kw):
     outcome = None
     t0 = time.monotonic()
     try:
-        Interpreter(program, arm.gate, io=arm.io, vision=SeesNothing(), step_budget=3000, **interp_kw).run()
+        Interpreter(program, arm.gate, io=arm.io, vision=SeesNothing(), step_budget=STEP_BUDGET, **interp_kw).run()
     except (UserError, MotionRefused, RobotFault) as exc:
         outcome = exc
     finally:
