@@ -72,7 +72,7 @@ def broken_binaries(draw, model, kin) -> bytes:
             n, k, m = struct.unpack_from("<III", data, 16)
             shift = draw(st.sampled_from([(3, -1, 0), (-3, 1, 0), (1, 0, -1), (-1, 0, 1)]))
             n2, k2, m2 = n + shift[0], k + shift[1], m + shift[2]
-            if min(n2, k2, m2) >= 0:
+            if min(n2, k2, m2) >= 0 and max(n2, k2, m2) < 2**32:  # (a huge count may be there already)
                 struct.pack_into("<III", data, 16, n2, k2, m2)
                 data = bytearray(fix_crc(bytes(data)))
         elif kind == 7 and len(data) > HEADER_SIZE + 8:  # a forged instruction record, valid checksum
