@@ -204,3 +204,23 @@ def test_rasm_dis_and_armctl_run_refuse_broken_binaries_in_one_line(model, kin, 
         assert r.returncode == 2, r.stderr
         assert r.stderr.startswith(f"{path}: error: ") and r.stderr.count("\n") == 1, r.stderr
     assert listing.read_text() == "; the previous listing\n"
+
+
+@pytest.mark.parametrize("op, pose", [("MOVL", (1e12, 0, 100, 0, 0)), ("MOVL", (150, 0, 100, 0, 1e15)),
+                                      ("MOVC", (1e12, 5e11, 100, 0, 0))])
+def test_a_forged_pose_far_outside_the_reach_is_refused_not_sampled(op, pose, model, kin):
+    # a bit flip with a recomputed checksum gave a pose 1e12 mm away; MOVL then asked numpy for 4.7 TiB of
+    # path samples (MemoryError; nearer values quietly took gigabytes)
+    source = {"MOVL": "MOVL P(150, 0, 30, 90, 0)\nHALT", "MOVC": "MOVC P(130, -60, 40, 90, 0), P(120, 70, 42, 90, 0)\nHALT"}[op]
+    data = bytearray(assemble(source, model, kin).to_bytes())
+    n = struct.unpack_from("<I", data, 16)[0]
+    CONSTANT.pack_into(data, HEADER_SIZE + 8 * n + (CONSTANT.size if op == "MOVC" else 0), 2, *pose)
+    program = load_program(fix_crc(bytes(data)), model)  # finite: the loader takes it, as documented
+    from runtime.arm import open_arm
+    arm = open_arm(sim=True, realtime=False, model=model)
+    try:
+        with pytest.raises(MotionRefused, match="outside the arm's reach|unreachable|not reachable"):
+            Interpreter(program, arm.gate, io=arm.io, step_budget=50).run()
+    finally:
+        arm.close()
+    assert not arm.driver.bus.violations

@@ -24,6 +24,7 @@ MIN_SEGMENT_S = 0.1
 MIN_CHANGE_DEG = 0.5
 GRIPPER_SPEED_DEG_S = 180.0
 MAX_STEP_DEG = 20.0  # a joint turning more than this between path samples 1 mm apart: a branch jump
+MAX_PATH_SAMPLES = 100_000  # far beyond any path in the arm's reach; a target 1e12 mm away must not allocate
 
 
 @dataclass(frozen=True)
@@ -135,10 +136,16 @@ def sample_linear(start: CartesianTarget, end: CartesianTarget, step_mm: float =
                   step_deg: float = 1.0) -> CartesianPath:
     p0, p1 = np.asarray(start.position_mm, float), np.asarray(end.position_mm, float)
     angle_change = max(abs(end.pitch_deg - start.pitch_deg), abs(end.roll_deg - start.roll_deg))
-    n = max(2, int(math.ceil(max(np.linalg.norm(p1 - p0) / step_mm, angle_change / step_deg))) + 1)
+    n = _sample_count(max(2, math.ceil(max(np.linalg.norm(p1 - p0) / step_mm, angle_change / step_deg)) + 1))
     t = np.linspace(0.0, 1.0, n)
     return CartesianPath(p0 + t[:, None] * (p1 - p0), _angle_path(start.pitch_deg, end.pitch_deg, t),
                          _angle_path(start.roll_deg, end.roll_deg, t))
+
+
+def _sample_count(n: float) -> int:
+    if not n <= MAX_PATH_SAMPLES:  # (NaN too)
+        raise MotionRefused(f"the path would take {n:.3g} samples: the target is far outside the arm's reach")
+    return int(n)
 
 
 def circle_through(p0: np.ndarray, p1: np.ndarray, p2: np.ndarray):
@@ -169,7 +176,7 @@ def sample_circular(start: CartesianTarget, via: CartesianTarget, end: Cartesian
         return sample_linear(start, end, step_mm, step_deg)
     centre, radius, u, v, _, sweep = circle
     angle_change = max(abs(end.pitch_deg - start.pitch_deg), abs(end.roll_deg - start.roll_deg))
-    n = max(3, int(math.ceil(max(radius * sweep / step_mm, angle_change / step_deg))) + 1)
+    n = _sample_count(max(3, math.ceil(max(radius * sweep / step_mm, angle_change / step_deg)) + 1))
     t = np.linspace(0.0, 1.0, n)
     phi = sweep * t
     pts = centre + radius * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
