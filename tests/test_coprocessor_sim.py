@@ -272,4 +272,20 @@ def test_trace_command_line(tmp_path, model, kin):
     (tmp_path / "bad.jsonl").write_text('{"op": "write_block"}\nnot json\n')
     bad = subprocess.run([sys.executable, "-m", "runtime.motor.trace", str(tmp_path / "bad.jsonl")],
                          capture_output=True, text=True)
-    assert bad.returncode == 2 and "bad.jsonl:2" in bad.stderr and "Traceback" not in bad.stderr
+    assert bad.returncode == 2 and "bad.jsonl:1" in bad.stderr and "Traceback" not in bad.stderr
+
+
+@pytest.mark.parametrize("line, problem", [
+    ('{"op":"write_block","reg":29,"data":[1,2,3,4,5,6,7,8,9,10,11,12]}', "t must be"),
+    ('{"t":0,"op":"write_block","reg":30,"data":["a",1]}', "byte values"),
+    ('{"t":0,"op":"write_block","reg":30,"data":[300,1]}', "byte values"),
+    ('{"t":0,"op":"write_block","reg":-4,"data":[1,1]}', "register number"),
+])
+def test_trace_decoder_refuses_malformed_records_in_one_line(tmp_path, line, problem):
+    import subprocess
+    import sys
+    path = tmp_path / "bus.jsonl"
+    path.write_text(line + "\n")
+    r = subprocess.run([sys.executable, "-m", "runtime.motor.trace", str(path)], capture_output=True, text=True)
+    assert r.returncode == 2 and problem in r.stderr and f"{path}:1:" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr

@@ -175,9 +175,27 @@ def read_records(lines: Iterable[str], source: str = "<trace>") -> Iterable[tupl
             rec = json.loads(text)
         except json.JSONDecodeError as exc:
             raise ValueError(f"{source}:{number}: not JSON: {exc.msg}") from None
-        if not isinstance(rec, dict) or rec.get("op") not in OPS or not isinstance(rec.get("data", []), list):
-            raise ValueError(f"{source}:{number}: not a bus-trace record")
+        problem = _record_problem(rec)
+        if problem:
+            raise ValueError(f"{source}:{number}: not a bus-trace record: {problem}")
         yield number, rec
+
+
+def _record_problem(rec) -> str | None:
+    """What makes a decoded JSON line unusable as a transaction, or None."""
+    if not isinstance(rec, dict) or rec.get("op") not in OPS:
+        return f"op must be one of {', '.join(sorted(OPS))}"
+    t = rec.get("t")
+    if isinstance(t, bool) or not isinstance(t, (int, float)) or t != t:
+        return "t must be a number of seconds"
+    reg = rec.get("reg")
+    if reg is not None and (isinstance(reg, bool) or not isinstance(reg, int) or not 0 <= reg <= 0xFF):
+        return "reg must be a register number 0..255"
+    data = rec.get("data", [])
+    if not isinstance(data, list) or not all(isinstance(b, int) and not isinstance(b, bool) and 0 <= b <= 0xFF
+                                             for b in data):
+        return "data must be a list of byte values 0..255"
+    return None
 
 
 def decode_moves(source, model: RobotModel | None = None) -> list[DecodedMove]:
