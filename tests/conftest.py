@@ -7,6 +7,12 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# The suite draws the same generated cases on every run, so CI cannot fail by chance; set
+# HYPOTHESIS_RANDOM=1 to draw new ones (the long runs in fuzz/README.md do).
+settings.register_profile("suite", derandomize=not os.environ.get("HYPOTHESIS_RANDOM"))
+settings.load_profile("suite")
 
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
