@@ -49,7 +49,7 @@ def write_atomic(path: str | os.PathLike, data: bytes | str) -> None:
     payload = data.encode() if isinstance(data, str) else data
     fd, tmp = tempfile.mkstemp(dir=target.parent or ".", prefix=f".{target.name}.", suffix=".tmp")
     try:
-        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp's 0600 would hide the output from other users
+        os.fchmod(fd, new_file_mode())  # mkstemp's 0600 would hide the output from other users
         with os.fdopen(fd, "wb") as fh:
             fh.write(payload)
             fh.flush()
@@ -61,6 +61,11 @@ def write_atomic(path: str | os.PathLike, data: bytes | str) -> None:
         except FileNotFoundError:
             pass
         raise
+
+
+def new_file_mode() -> int:
+    """The mode open() would give a new file: 0666 less the umask."""
+    return 0o666 & ~_umask()
 
 
 def _umask() -> int:

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from conftest import BIN, ROOT
+from runtime.cliutil import new_file_mode
 
 SAMPLE = ROOT / "samples" / "pick_and_place.rasm"
 
@@ -93,6 +94,7 @@ def test_sigint_holds_the_pose_and_keeps_the_trace(binary, tmp_path):
     final = json.loads(out)
     assert final["stopped"] and "holding" in err
     assert trace.exists()  # the trace of what ran is kept
+    assert trace.stat().st_mode & 0o777 == new_file_mode()
 
 
 def _free_port() -> int:

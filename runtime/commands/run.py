@@ -9,7 +9,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from ..cliutil import ArgumentParser, port_number
+from ..cliutil import ArgumentParser, new_file_mode, port_number
 from ..errors import UserError
 from ..robot import FIRST_INPUT, LAST_INPUT
 
@@ -67,6 +67,7 @@ class _TraceFile:
         if self.path:
             try:
                 fd, self._tmp = tempfile.mkstemp(dir=self.path.parent or ".", prefix=f".{self.path.name}.")
+                os.fchmod(fd, new_file_mode())
             except OSError as exc:
                 raise UserError(f"cannot write {self.path}: {exc.strerror}") from None
             self._fh = os.fdopen(fd, "w")
