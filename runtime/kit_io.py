@@ -6,8 +6,6 @@ them, and `armctl run --input N=V` presets them for a simulated run.
 """
 from __future__ import annotations
 
-import threading
-
 from .robot import (FIRST_INPUT, LAST_INPUT, SIGNAL_BUZZER, SIGNAL_GRIPPER, SIGNAL_LED, Clock, Motion,
                     ServoDriver)
 
@@ -27,7 +25,6 @@ class KitIO:
         self.gripper_open_deg = gripper_open_deg
         self.gripper_closed_deg = gripper_closed_deg
         self._inputs = {n: 0 for n in range(FIRST_INPUT, LAST_INPUT + 1)}
-        self._changed = threading.Condition()
         self.inputs_fixed = inputs_fixed
         for number, value in (inputs or {}).items():
             self.set_input(number, value)
@@ -51,9 +48,7 @@ class KitIO:
         """Set a virtual input (the pendant's button, or a simulation preset)."""
         if not FIRST_INPUT <= number <= LAST_INPUT:
             raise ValueError(f"inputs are {FIRST_INPUT}..{LAST_INPUT}, not {number}")
-        with self._changed:
-            self._inputs[number] = int(value)
-            self._changed.notify_all()
+        self._inputs[number] = int(value)  # one dict store: waiters poll it, no lock needed
 
     def input(self, number: int) -> int:
         return self._inputs[number]
