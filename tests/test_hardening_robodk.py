@@ -28,20 +28,23 @@ DIAGNOSTIC = re.compile(r"^t\.py(:\d+)?: (error|warning|note): [^\n]+$")
 HUGE = "1" + "0" * 400  # an integer literal no float holds
 
 
-def convert_text(text: str, model, kin):
-    """(Result or None, the UserError or None), checking the shapes of every message on the way."""
+def convert_checked(read, text: str, name: str, model, kin, check_diagnostics: bool = True):
+    """(Result or None, the UserError or None) of converting `read(text, name)`, checking on the way that an
+    unreadable input is one `name:line: error:` line with exit 2, that nothing takes too long, and that a
+    result without errors assembles."""
     t0 = time.monotonic()
     try:
-        result = convert.convert_program(robodk_reader.read_text(text, "t.py"), kin)
+        result = convert.convert_program(read(text, name), kin)
     except UserError as exc:
         message = str(exc)
-        assert "\n" not in message and message.startswith("t.py") and ": error: " in message, message
+        assert "\n" not in message and message.startswith(name) and ": error: " in message, message
         assert exc.exit_code == 2
         return None, exc
     finally:
         assert time.monotonic() - t0 < BUDGET_S * 4
-    for d in result.diagnostics():
-        assert DIAGNOSTIC.match(d.format("t.py")), d.format("t.py")
+    if check_diagnostics:
+        for d in result.diagnostics():
+            assert DIAGNOSTIC.match(d.format(name)), d.format(name)
     if result.errors == 0:
         try:
             assemble(result.rasm, model, kin, filename="t.rasm")
@@ -49,6 +52,10 @@ def convert_text(text: str, model, kin):
             raise AssertionError(f"postproc found no error, but its RASM does not assemble:\n{exc.report}\n"
                                  f"--- input:\n{text}") from None
     return result, None
+
+
+def convert_text(text: str, model, kin):
+    return convert_checked(robodk_reader.read_text, text, "t.py", model, kin)
 
 
 # ---- valid call sequences, as RoboDK writes them -----------------------------------------------------------------

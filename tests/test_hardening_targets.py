@@ -7,40 +7,21 @@ from __future__ import annotations
 
 import json
 import re
-import time
 
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from postproc import convert, targets_reader
-from runtime.errors import UserError
-from runtime.rasm.assembler import AssemblyError, assemble
-from test_hardening_rasm import BUDGET_S, examples
-from test_hardening_robodk import safe_targets
+from postproc import targets_reader
+from runtime.rasm.assembler import assemble
+from test_hardening_rasm import examples
+from test_hardening_robodk import convert_checked, safe_targets
 
 
 def convert_list(text: str, fmt: str, model, kin):
-    name = f"t.{fmt}"
-    t0 = time.monotonic()
-    try:
-        reader = targets_reader.read_csv if fmt == "csv" else targets_reader.read_json
-        result = convert.convert_program(reader(text, name), kin)
-    except UserError as exc:
-        message = str(exc)
-        assert "\n" not in message and message.startswith(name) and ": error: " in message, message
-        assert exc.exit_code == 2
-        return None, exc
-    finally:
-        assert time.monotonic() - t0 < BUDGET_S * 4
-    if result.errors == 0:
-        try:
-            assemble(result.rasm, model, kin, filename="t.rasm")
-        except AssemblyError as exc:
-            raise AssertionError(f"no error found, but the RASM does not assemble:\n{exc.report}\n--- input:\n"
-                                 f"{text}") from None
-    return result, None
+    read = targets_reader.read_csv if fmt == "csv" else targets_reader.read_json
+    return convert_checked(read, text, f"t.{fmt}", model, kin, check_diagnostics=False)
 
 
 # ---- valid lists, then broken ones -------------------------------------------------------------------------------
