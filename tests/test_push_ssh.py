@@ -164,6 +164,17 @@ def test_run_streams_output_and_returns_the_exit_code(sshd, job, known, tmp_path
     assert "to-stderr" in r.stderr
 
 
+def test_output_that_arrives_after_the_exit_status_is_not_lost(sshd, job, known, tmp_path):
+    # sshd reports the exit status as soon as the command exits; a child still holding stdout and stderr
+    # writes afterwards, and `push --run` must keep copying until the streams end.
+    script = tmp_path / "late-armctl"
+    script.write_text("#!/bin/sh\n(sleep 0.5; echo late-stdout; echo late-stderr >&2) &\nexit 3\n")
+    script.chmod(0o755)
+    r = push(sshd, job, "--run", "--remote-armctl", str(script), known_hosts=known, remote_dir=tmp_path / "robot")
+    assert r.returncode == 3, r.stderr
+    assert "late-stdout" in r.stdout and "late-stderr" in r.stderr
+
+
 def test_push_and_run_in_the_simulator(sshd, job, known, tmp_path):
     r = push(sshd, job, "--run", "--remote-armctl", str(BIN / "armctl"), "--", "--sim", "--json",
              "--bus-trace", tmp_path / "bus.jsonl", known_hosts=known, remote_dir=tmp_path / "robot")

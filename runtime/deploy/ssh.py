@@ -205,7 +205,9 @@ def _drain(chan: paramiko.Channel, out: BinaryIO, err: BinaryIO) -> bool:
         out.flush()
         err.flush()
         return False
-    if chan.exit_status_ready():  # sshd sends the exit status after the last byte of output
+    # The exit status can arrive before the last bytes of stderr; sshd sends EOF only once both streams are
+    # drained, so the command is over when both the status and EOF are in and nothing is left to copy.
+    if chan.exit_status_ready() and (chan.eof_received or chan.closed):
         return not (chan.recv_ready() or chan.recv_stderr_ready())
     select.select([chan], [], [], 0.2)
     return False
