@@ -1,4 +1,5 @@
-"""What the three commands share: one-line argument errors, the top-level error handler, atomic writes."""
+"""What the three commands share: one-line argument errors, the top-level error handler, atomic writes
+and the check that no output replaces an input."""
 from __future__ import annotations
 
 import argparse
@@ -46,21 +47,88 @@ def run_main(prog: str, build: Callable[[], argparse.ArgumentParser], argv: Sequ
 def write_atomic(path: str | os.PathLike, data: bytes | str) -> None:
     """Write a file so that readers see the old content or the new one, never half of it."""
     target = Path(path)
-    payload = data.encode() if isinstance(data, str) else data
+    tmp = _stage(target, data.encode() if isinstance(data, str) else data)
+    try:
+        os.replace(tmp, target)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+
+
+def write_outputs(outputs: Sequence[tuple[str | os.PathLike, bytes | str]]) -> None:
+    """Write several files all or nothing: each is staged beside its target first, then all are renamed.
+
+    A target that cannot be written (missing or read-only directory, a directory in the way) raises a
+    UserError naming it before any target has changed.
+    """
+    staged: list[tuple[str, Path]] = []
+    try:
+        for path, data in outputs:
+            target = Path(path)
+            if target.is_dir():
+                raise UserError(f"cannot write {target}: it is a directory", exit_code=EXIT_USAGE)
+            payload = data.encode() if isinstance(data, str) else data
+            try:
+                staged.append((_stage(target, payload), target))
+            except OSError as exc:
+                raise UserError(f"cannot write {target}: {exc.strerror or exc}", exit_code=EXIT_USAGE) from None
+        for tmp, target in staged:
+            try:
+                os.replace(tmp, target)
+            except OSError as exc:
+                raise UserError(f"cannot write {target}: {exc.strerror or exc}", exit_code=EXIT_USAGE) from None
+    finally:
+        for tmp, _target in staged:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
+
+
+def write_output(path: str | os.PathLike, data: bytes | str) -> None:
+    """write_atomic for a command's output: a failure is one UserError line naming the file."""
+    write_outputs([(path, data)])
+
+
+def _stage(target: Path, payload: bytes) -> str:
     fd, tmp = tempfile.mkstemp(dir=target.parent or ".", prefix=f".{target.name}.", suffix=".tmp")
     try:
-        os.fchmod(fd, new_file_mode())  # mkstemp's 0600 would hide the output from other users
+        os.fchmod(fd, new_file_mode())
         with os.fdopen(fd, "wb") as fh:
             fh.write(payload)
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, target)
     except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
+        os.unlink(tmp)
         raise
+    return tmp
+
+
+def refuse_overlap(inputs: Sequence[str | os.PathLike | None], outputs: Sequence[tuple[str, str | os.PathLike | None]]) -> None:
+    """Refuse a command whose output would replace one of its inputs or another of its outputs.
+
+    `outputs` pairs a name for the message ("--report") with the path; None entries are skipped.
+    """
+    seen: dict[tuple, str] = {}
+    for path in inputs:
+        if path is not None:
+            seen.setdefault(_identity(path), "the input")
+    for name, path in outputs:
+        if path is None:
+            continue
+        key = _identity(path)
+        if key in seen:
+            raise UserError(f"{name} {path} would overwrite {seen[key]}", exit_code=EXIT_USAGE)
+        seen[key] = name
+
+
+def _identity(path: str | os.PathLike) -> tuple:
+    """Same file as far as the file system can tell: device and inode if it exists, else its resolved path."""
+    try:
+        st = os.stat(path)
+        return ("inode", st.st_dev, st.st_ino)
+    except OSError:
+        return ("path", str(Path(path).resolve()))
 
 
 def new_file_mode() -> int:
