@@ -60,6 +60,7 @@ class Interpreter:
         self.speed = Speed()
         self.flag = 0
         self.stack: list[int] = []
+        self.instructions_executed = 0  # by the last run, complete or not
         self._stop = [False]
         self._stop_lock = threading.Lock()
         self._build_memory()
@@ -159,6 +160,8 @@ class Interpreter:
             raise RobotFault(self._where(cur) + str(exc)) from None
         except ValueError as exc:  # an I/O port refusing a value or a wait that cannot end
             raise self._error(cur, str(exc)) from None
+        finally:
+            self.instructions_executed = steps  # also when a run ends in an error, for the run's summary
         halted = pc == _HALT and not stop[0]
         return RunResult(steps, halted, pc == _STOP or stop[0], self.variables())
 
