@@ -58,6 +58,10 @@ def check_commanded(kin, log) -> int:
         points = kin.frame_points_batch(sweep)  # shoulder, elbow, wrist, J5, tool point
         lowest = points[:, :, 2].min()
         assert lowest >= model.table_z_mm - TABLE_TOL_MM, f"a point {-lowest:.1f} mm below the table, move to {q}"
+        outer = points[:, [1, 2, 4], :]  # elbow, wrist, tool point: the shoulder sits on the base by design
+        inside = ((np.hypot(outer[..., 0], outer[..., 1]) < model.base_keepout_radius_mm - TABLE_TOL_MM)
+                  & (outer[..., 2] < model.base_keepout_top_mm - TABLE_TOL_MM))
+        assert not inside.any(), f"the arm passes through the base on the move to {q}"
         previous = q
     return len(moves)
 
