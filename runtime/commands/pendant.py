@@ -38,15 +38,6 @@ def _is_loopback(host: str) -> bool:
     return host in ("127.0.0.1", "localhost", "::1")
 
 
-def _listen(host: str, port: int):
-    import socket
-    family = socket.AF_INET6 if ":" in host else socket.AF_INET
-    try:
-        return socket.create_server((host, port), family=family, reuse_port=False)
-    except OSError as exc:
-        raise UserError(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None
-
-
 def _loopback_hosts(host: str, port: int) -> set[str]:
     names = {host, "localhost", "127.0.0.1"} if host in ("127.0.0.1", "localhost") else {host}
     return {f"{n}:{port}" for n in names} | ({"[::1]:%d" % port} if host == "::1" else set())
@@ -71,15 +62,14 @@ def run(args) -> int:
     except OSError as exc:
         raise UserError(f"cannot create the data directory {data_dir}: {exc.strerror}") from None
 
-    import uvicorn
-
     from ..pendant.arm import build_arm
     from ..pendant.camera import open_camera
+    from ..pendant.server import listen, serve
     from ..pendant.session import Session
     from ..pendant.targets import TeachStore
     from ..pendant.web import create_app
 
-    listener = _listen(args.host, args.port)  # before the arm: a busy port must not look like a start
+    listener = listen(args.host, args.port)  # before the arm: a busy port must not look like a start
     model = load()
     store = TeachStore(data_dir / "targets.json", model)
     try:
@@ -97,17 +87,15 @@ def run(args) -> int:
     print(f"pendant: {arm.label}, open {url}", flush=True)
     if exposed:
         print(f"pendant: listening on {args.host}: every request needs the token {token}", flush=True)
-    server = uvicorn.Server(uvicorn.Config(app, host=args.host, port=args.port, log_level="warning",
-                                           ws_ping_interval=None, lifespan="off"))
     try:
-        server.run(sockets=[listener])
+        started = serve(app, listener)
     finally:
         listener.close()
         session.close()
         if camera is not None:
             camera.close()
         arm.close()
-    if not server.started:
+    if not started:
         print(f"armctl: pendant: could not listen on {args.host}:{args.port}", file=sys.stderr)
         return 1
     return 0
