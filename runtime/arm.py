@@ -5,7 +5,9 @@ together the same way.
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
+from typing import IO
 
 from robot_description import RobotModel, load
 
@@ -29,9 +31,11 @@ class Arm:
 
 
 def open_arm(*, sim: bool, bus: int = 1, address: int = 0x15, realtime: bool = True,
-             bus_trace: str | None = None, inputs: dict[int, int] | None = None,
+             bus_trace: str | os.PathLike | IO[str] | None = None, inputs: dict[int, int] | None = None,
              backend: str = "auto", model: RobotModel | None = None) -> Arm:
-    """The arm on /dev/i2c-<bus>, or the simulated board (`sim`), in real or simulated time."""
+    """The arm on /dev/i2c-<bus>, or the simulated board (`sim`), in real or simulated time.
+
+    `bus_trace` is a path or a stream, as for `runtime.motor.open_driver`."""
     from .motor import open_driver
 
     model = model or load()

@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..cliutil import ArgumentParser, write_atomic
+from ..cliutil import ArgumentParser, refuse_overlap, write_output
 from ..errors import UserError
 
 
@@ -42,6 +42,7 @@ def run(args) -> int:
     if names:
         for n in names:
             table.get(n)
+    refuse_overlap([args.image, args.colors], [("--annotate", args.annotate)])
     if args.annotate:
         out = Path(args.annotate)
         check_image_suffix(out)  # refuse an unknown output type before doing any work
@@ -50,10 +51,7 @@ def run(args) -> int:
     found = detector.detect(frame, names)
     if args.annotate:
         data = encode_image(annotate(frame, found, table), out.suffix)
-        try:
-            write_atomic(out, data)
-        except OSError as exc:
-            raise UserError(f"cannot write: {exc.strerror}", file=str(out)) from None
+        write_output(out, data)
     if args.json:
         print(json.dumps({"objects": [d.as_dict() for d in found]}))
     else:

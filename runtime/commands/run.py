@@ -6,11 +6,11 @@ import json
 import os
 import signal
 import sys
-import tempfile
 from pathlib import Path
 
-from ..cliutil import ArgumentParser, new_file_mode, port_number
-from ..errors import UserError
+from ..cliutil import ArgumentParser, port_number, refuse_overlap
+from ..errors import EXIT_USAGE, UserError
+from ..motor.registers import DEFAULT_ADDRESS, I2C_ADDRESSES
 from ..robot import FIRST_INPUT, LAST_INPUT
 
 EXIT_FAULT = 3  # the arm stopped on a fault (bus errors, a refused move)
@@ -26,7 +26,8 @@ def register(sub) -> None:
     where.add_argument("--sim", action="store_true", help="run on the simulated board (in simulated time "
                                                           "unless --realtime)")
     where.add_argument("--bus", type=int, default=None, metavar="N", help="I2C bus number (default 1: /dev/i2c-1)")
-    p.add_argument("--address", type=lambda s: int(s, 0), default=0x15, help="coprocessor I2C address (0x15)")
+    p.add_argument("--address", type=i2c_address, default=DEFAULT_ADDRESS, metavar="ADDR",
+                   help=f"coprocessor I2C address, 7-bit (default 0x{DEFAULT_ADDRESS:02X})")
     p.add_argument("--loop", action="store_true", help="repeat the program until stopped")
     p.add_argument("--realtime", action="store_true", help="with --sim: take as long as the real arm would")
     p.add_argument("--trace", metavar="FILE", help="write one JSON line per motion or gripper instruction")
@@ -58,29 +59,48 @@ def _parse_inputs(items: list[str]) -> dict[int, int]:
     return inputs
 
 
-class _TraceFile:
-    """JSON lines written to a temporary file beside the target, renamed into place when the run ends."""
+def i2c_address(text: str) -> int:
+    """argparse type: a 7-bit I2C address a device may use (0x03..0x77), in decimal, hex (0x..) or octal."""
+    try:
+        value = int(text, 0)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an I2C address: {text!r} (e.g. 0x15)") from None
+    if value not in I2C_ADDRESSES:
+        raise argparse.ArgumentTypeError(f"I2C addresses are 0x{I2C_ADDRESSES[0]:02X}..0x{I2C_ADDRESSES[-1]:02X}, "
+                                         f"not {text}")
+    return value
 
-    def __init__(self, path: str | None):
-        self.path = Path(path) if path else None
-        self._fh = None
-        if self.path:
+
+class _Outputs:
+    """The run's trace files, all opened (so checked writable) before anything moves, renamed into place
+    together when the run ends, or dropped when it never started."""
+
+    def __init__(self, named_paths: list[tuple[str, str | None]]):
+        from ..motor.trace import TraceFile
+
+        self.files: dict[str, TraceFile] = {}
+        for name, path in named_paths:
+            if path is None:
+                continue
             try:
-                fd, self._tmp = tempfile.mkstemp(dir=self.path.parent or ".", prefix=f".{self.path.name}.")
-                os.fchmod(fd, new_file_mode())
+                self.files[name] = TraceFile(path)
             except OSError as exc:
-                raise UserError(f"cannot write {self.path}: {exc.strerror}") from None
-            self._fh = os.fdopen(fd, "w")
+                self.discard()
+                raise UserError(f"cannot write {name} {path}: {exc.strerror}", exit_code=EXIT_USAGE) from None
 
-    def write(self, event: dict) -> None:
-        if self._fh:
-            self._fh.write(json.dumps(event) + "\n")
+    def get(self, name: str):
+        return self.files.get(name)
 
-    def close(self) -> None:
-        if self._fh:
-            self._fh.close()
-            os.replace(self._tmp, self.path)
-            self._fh = None
+    def discard(self) -> None:
+        for f in self.files.values():
+            f.discard()
+
+    def commit(self) -> None:
+        for name, f in self.files.items():
+            try:
+                f.commit()
+            except OSError as exc:
+                raise UserError(f"cannot write {name} {f.path}: {exc.strerror}", exit_code=EXIT_USAGE) from None
 
 
 class _Operator:
@@ -166,25 +186,63 @@ def run(args) -> int:
     from robot_description import load
 
     from ..arm import open_arm
-    from ..interpreter import Interpreter
     from ..rasm.binary import load_program
     from ..robot import MotionRefused, RobotFault
 
+    refuse_overlap([args.program], [("--trace", args.trace), ("--bus-trace", args.bus_trace)])
     model = load()
     program = load_program(Path(args.program), model)
     inputs = _parse_inputs(args.input)
     if inputs and not args.sim:
         raise UserError("--input presets inputs of the simulated board only (use --sim)")
-    trace = _TraceFile(args.trace)
+    outputs = _Outputs([("--trace", args.trace), ("--bus-trace", args.bus_trace)])
     try:
         arm = open_arm(sim=args.sim, bus=1 if args.bus is None else args.bus, address=args.address,
-                       realtime=args.realtime or args.view, bus_trace=args.bus_trace, inputs=inputs, model=model)
+                       realtime=args.realtime or args.view, bus_trace=outputs.get("--bus-trace"), inputs=inputs,
+                       model=model)
     except (RobotFault, MotionRefused, OSError) as exc:
-        trace.close()
+        outputs.discard()
+        if args.json:
+            print(json.dumps(_summary(None, None, 0, 0, True, exc)))
         raise UserError(str(exc), exit_code=EXIT_FAULT) from None
-    view = _open_view(args, model, arm)
-    vision = _LazyVision(arm, args.camera, args.sim and args.camera is None)
+    except BaseException:
+        outputs.discard()
+        raise
+    try:
+        view = _open_view(args, model, arm)
+    except BaseException:
+        outputs.discard()
+        raise
+    try:
+        executed, loops, stopped, error, signum = _run_program(args, program, arm, outputs.get("--trace"))
+    finally:
+        if view is not None:
+            view.close()
+        outputs.commit()
 
+    summary = _summary(arm.gate.joints(), arm.gate.gripper(), executed, loops, stopped, error)
+    if args.json:
+        print(json.dumps(summary, allow_nan=False))
+    if isinstance(error, UserError):  # the program went wrong (its line is in the message)
+        raise error
+    if error is not None:
+        print(f"armctl: stopped safely: {error}", file=sys.stderr)
+        return EXIT_FAULT
+    if stopped:
+        print("armctl: stopped: holding the current pose", file=sys.stderr)
+        return 128 + (signum or signal.SIGINT)
+    if not args.json:
+        print(f"done: {executed} instructions, joints {summary['joints_deg']}, gripper {summary['gripper_deg']}")
+    return 0
+
+
+def _run_program(args, program, arm, trace):
+    """Interpret the program (repeatedly with --loop) until it ends, fails or a signal stops it; the arm is
+    closed on return. Returns (instructions executed, loops, stopped, error or None, signal or None)."""
+    from ..interpreter import Interpreter
+    from ..robot import MotionRefused, RobotFault
+
+    vision = _LazyVision(arm, args.camera, args.sim and args.camera is None)
     state = {"interp": None, "signal": None}
 
     def on_signal(signum, _frame):
@@ -197,42 +255,41 @@ def run(args) -> int:
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     previous[signal.SIGUSR1] = signal.signal(signal.SIGUSR1, lambda *_: operator.proceed())
     executed, loops, stopped, error = 0, 0, False, None
+    interp = None
     try:
         while True:
-            interp = Interpreter(program, arm.gate, io=arm.io, vision=vision, on_event=trace.write,
+            interp = Interpreter(program, arm.gate, io=arm.io, vision=vision,
+                                 on_event=trace.write_record if trace is not None else None,
                                  operator_continue=operator.wait)
             state["interp"] = interp
             if state["signal"] is not None:
                 interp.request_stop()
             result = interp.run()
+            interp = None
             executed += result.instructions_executed
             loops += 1
             stopped = result.stopped
             if stopped or not args.loop or (args.max_loops is not None and loops >= args.max_loops):
                 break
-    except (RobotFault, MotionRefused) as exc:
+    except (RobotFault, MotionRefused, UserError) as exc:
         error = exc
+        if interp is not None:  # the instructions of the run that failed count too
+            executed += interp.instructions_executed
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
-        trace.close()
         vision.close()
         arm.close()
-        if view is not None:
-            view.close()
+    return executed, loops, stopped or error is not None, error, state["signal"]
 
-    joints = [round(float(v), 6) for v in arm.gate.joints()]
-    summary = {"joints_deg": joints, "gripper_deg": round(float(arm.gate.gripper()), 6),
-               "instructions_executed": executed, "loops": loops, "stopped": stopped or error is not None,
-               "error": None if error is None else str(error)}
-    if args.json:
-        print(json.dumps(summary))
-    if error is not None:
-        print(f"armctl: stopped safely: {error}", file=sys.stderr)
-        return EXIT_FAULT
-    if stopped:
-        print("armctl: stopped: holding the current pose", file=sys.stderr)
-        return 128 + (state["signal"] or signal.SIGINT)
-    if not args.json:
-        print(f"done: {executed} instructions, joints {joints}, gripper {summary['gripper_deg']}")
-    return 0
+
+def _summary(joints, gripper, executed: int, loops: int, stopped: bool, error) -> dict:
+    """The --json object; joints and gripper are None when they were never read."""
+    return {"joints_deg": None if joints is None else [round(float(v), 6) for v in joints],
+            "gripper_deg": None if gripper is None else round(float(gripper), 6),
+            "instructions_executed": executed, "loops": loops, "stopped": stopped,
+            "error": None if error is None else _error_text(error)}
+
+
+def _error_text(error: Exception) -> str:
+    return error.message if isinstance(error, UserError) and error.file is None else str(error)

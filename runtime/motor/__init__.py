@@ -2,6 +2,9 @@
 the one smbus2 wrapper (`bus`), a byte-level simulator of the board (`coprocessor_sim`) and bus traces."""
 from __future__ import annotations
 
+import os
+from typing import IO
+
 from robot_description import RobotModel
 
 from ..robot import Clock
@@ -12,24 +15,30 @@ __all__ = ["MotorModule", "open_driver", "DEFAULT_BUS", "DEFAULT_ADDRESS"]
 
 
 def open_driver(*, sim: bool = False, bus: int = DEFAULT_BUS, address: int = DEFAULT_ADDRESS,
-                clock: Clock | None = None, bus_trace: str | None = None, model: RobotModel | None = None,
-                kin=None) -> MotorModule:
+                clock: Clock | None = None, bus_trace: str | os.PathLike | IO[str] | None = None,
+                model: RobotModel | None = None, kin=None) -> MotorModule:
     """A MotorModule on /dev/i2c-<bus> (or on the simulated board), optionally tracing every transaction.
 
-    Raises bus.BusUnavailable (a RobotFault) with a one-line reason when the bus cannot be opened.
+    `bus_trace` is a path (the trace takes its place when the module is closed) or an open stream, which
+    stays the caller's to close. The simulated board answers at its own address only, as the real one does,
+    so another `address` fails with Remote I/O errors. Raises bus.BusUnavailable (a RobotFault) with a
+    one-line reason when the bus cannot be opened, OSError naming the file when the trace cannot be written.
     """
+    from .trace import TraceFile, TracingBus
+
     clock = clock or Clock()
-    if sim:
-        from .coprocessor_sim import CoprocessorSim
-        device, label = CoprocessorSim(model, clock, address=address), "simulated board"
-    else:
-        from .bus import device_path, open_bus
-        device, label = open_bus(bus), device_path(bus)
-    if bus_trace:
-        from .trace import open_trace
-        try:
-            device = open_trace(bus_trace, device, clock)
-        except OSError as exc:
-            device.close()
-            raise OSError(exc.errno, f"cannot write the bus trace {bus_trace}: {exc.strerror}") from None
+    trace_file = TraceFile(bus_trace) if isinstance(bus_trace, (str, os.PathLike)) else None  # before the bus
+    try:
+        if sim:
+            from .coprocessor_sim import CoprocessorSim
+            device, label = CoprocessorSim(model, clock), "simulated board"
+        else:
+            from .bus import device_path, open_bus
+            device, label = open_bus(bus), device_path(bus)
+    except BaseException:
+        if trace_file is not None:
+            trace_file.discard()
+        raise
+    if bus_trace is not None:
+        device = TracingBus(device, clock, trace_file or bus_trace, owns_stream=trace_file is not None)
     return MotorModule(device, model, kin, clock=clock, address=address, bus_label=label)

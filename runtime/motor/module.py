@@ -266,6 +266,9 @@ class MotorModule:
         if code == errno_names.ETIMEDOUT:
             hint = ("the board stopped answering (hung): switch the arm's power off and on; check the I2C "
                     "cable and the arm's own power supply")
+        elif code == errno_names.EREMOTEIO and self.address != R.DEFAULT_ADDRESS:
+            hint = (f"nothing answers at 0x{self.address:02X}: the kit's board is at 0x{R.DEFAULT_ADDRESS:02X} "
+                    f"(--address; `i2cdetect -y BUS` lists the addresses that answer)")
         else:
             hint = ("check that the arm's own power supply is switched on (USB power alone cannot drive the "
                     "servos), the bus number (--bus; 1 on a Raspberry Pi) and the I2C cable")

@@ -11,6 +11,7 @@ from enum import Enum
 
 DEFAULT_BUS = 1  # /dev/i2c-1 on a Raspberry Pi (7 on a Jetson Orin Nano)
 DEFAULT_ADDRESS = 0x15  # 7-bit
+I2C_ADDRESSES = range(0x03, 0x78)  # the 7-bit addresses a device may answer at (the rest are reserved)
 SERVO_IDS = (1, 2, 3, 4, 5, 6)  # 1-5: joints J1-J5, 6: gripper
 MAX_DURATION_MS = 0xFFFF  # durations travel as 16 bits
 

@@ -11,8 +11,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+import tempfile
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import IO, Iterable
 
 from robot_description import RobotModel, load
@@ -39,13 +42,79 @@ class Transaction:
         return d
 
 
-class TracingBus:
-    """An SMBus-like wrapper that records each transaction (to a list and/or a JSON-lines stream)."""
+class TraceFile:
+    """A JSON-lines output written to a temporary file beside its target: `commit()` renames it into place,
+    `discard()` leaves the target as it was. Opening it is the check that the target can be written, so a
+    command opens all its outputs before it starts work.
 
-    def __init__(self, inner, clock: Clock | None = None, stream: IO[str] | None = None, keep: bool = False):
+    Raises OSError with the target's name (`filename`) when the target's directory cannot take the file.
+    """
+
+    def __init__(self, path: str | os.PathLike):
+        from ..cliutil import new_file_mode
+
+        self.path = Path(path)
+        if self.path.is_dir():
+            raise IsADirectoryError(21, "it is a directory", str(self.path))
+        try:
+            fd, self._tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".tmp")
+        except OSError as exc:
+            raise type(exc)(exc.errno, exc.strerror, str(self.path)) from None
+        os.fchmod(fd, new_file_mode())
+        self._fh: IO[str] | None = os.fdopen(fd, "w", buffering=1, encoding="utf-8")  # a line at a time
+
+    def write(self, text: str) -> None:
+        if self._fh is not None:
+            self._fh.write(text)
+
+    def write_record(self, record: dict) -> None:
+        self.write(json.dumps(record) + "\n")
+
+    def flush(self) -> None:
+        if self._fh is not None:
+            self._fh.flush()
+
+    def commit(self) -> None:
+        """Put the file in place (a second call does nothing)."""
+        if self._fh is None:
+            return
+        fh, self._fh = self._fh, None
+        try:
+            fh.close()
+            os.replace(self._tmp, self.path)
+        except BaseException:
+            _unlink(self._tmp)
+            raise
+
+    def discard(self) -> None:
+        """Drop what was written; the target is untouched (nothing happens after commit())."""
+        if self._fh is None:
+            return
+        fh, self._fh = self._fh, None
+        fh.close()
+        _unlink(self._tmp)
+
+    close = commit  # a stream's owner that closes it keeps what it wrote
+
+
+def _unlink(path: str) -> None:
+    try:
+        os.unlink(path)
+    except FileNotFoundError:
+        pass
+
+
+class TracingBus:
+    """An SMBus-like wrapper that records each transaction (to a list and/or a JSON-lines stream).
+
+    close() closes the inner bus, and the stream only when `owns_stream` (the caller's stream stays open)."""
+
+    def __init__(self, inner, clock: Clock | None = None, stream: IO[str] | TraceFile | None = None,
+                 keep: bool = False, owns_stream: bool = False):
         self.inner = inner
         self.clock = clock or Clock()
         self.stream = stream
+        self.owns_stream = owns_stream
         self.records: list[Transaction] | None = [] if keep else None
         self._t0 = self.clock.now()
 
@@ -95,7 +164,7 @@ class TracingBus:
 
     def close(self) -> None:
         self.inner.close()
-        if self.stream is not None and self.stream not in (sys.stdout, sys.stderr):
+        if self.owns_stream and self.stream is not None:
             self.stream.close()
 
     def __enter__(self):
@@ -115,9 +184,9 @@ def _reply_bytes(op: str, result) -> list[int]:
     return []
 
 
-def open_trace(path: str, inner, clock: Clock | None = None) -> TracingBus:
-    """Trace `inner` into a JSON-lines file (line-buffered, so a crash keeps what happened)."""
-    return TracingBus(inner, clock, open(path, "w", buffering=1, encoding="utf-8"))
+def open_trace(path: str | os.PathLike, inner, clock: Clock | None = None) -> TracingBus:
+    """Trace `inner` into a JSON-lines file that takes its place when the bus is closed."""
+    return TracingBus(inner, clock, TraceFile(path), owns_stream=True)
 
 
 # ---- decoding --------------------------------------------------------------------------------------------
