@@ -29,8 +29,9 @@ def register(sub) -> None:
     p.add_argument("program", help="the .rbin file (from `rasm asm`)")
     p.add_argument("target", metavar="[USER@]HOST[:PORT]", help="the robot")
     _add_options(p)
-    p.add_argument("run_args", nargs=argparse.REMAINDER, metavar="-- RUN-ARGS",
-                   help="arguments for `armctl run` on the robot, after --")
+    rest = p.add_argument("run_args", nargs=argparse.REMAINDER, metavar="-- RUN-ARGS",
+                          help="arguments for `armctl run` on the robot, after -- (optional)")
+    rest.required = False  # argparse would name it among the missing arguments when HOST is missing
     p.set_defaults(func=run)
 
 
