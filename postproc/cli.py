@@ -5,18 +5,28 @@ Exit codes: 0 everything valid; 1 a target or path fails (nothing written unless
 """
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import time
 from pathlib import Path
 from typing import Sequence
 
-from runtime.cliutil import ArgumentParser, positive_float, run_main, write_atomic
+from runtime.cliutil import ArgumentParser, positive_float, refuse_overlap, run_main, write_outputs
 from runtime.errors import EXIT_INVALID, EXIT_USAGE, UserError
 
 from . import convert
 
 MAX_PRINTED = 50  # per severity; the report has them all
+MIN_STEP = 0.01  # finer than the servos move: more samples, nothing more found
+
+
+def _step(text: str) -> float:
+    """argparse type of --step-mm / --step-deg."""
+    value = positive_float(text)
+    if value < MIN_STEP:
+        raise argparse.ArgumentTypeError(f"must be at least {MIN_STEP}, not {text!r}")
+    return value
 
 
 def build_parser() -> ArgumentParser:
@@ -30,8 +40,10 @@ def build_parser() -> ArgumentParser:
     p.add_argument("--report", metavar="FILE.json", help="write a status for every source instruction")
     p.add_argument("--allow-invalid", action="store_true",
                    help="write the RASM even when checks fail (it is marked INVALID); the exit code is still 1")
-    p.add_argument("--step-mm", type=positive_float, default=1.0, help="path sampling step along MoveL/MoveC (mm)")
-    p.add_argument("--step-deg", type=positive_float, default=1.0, help="path sampling step in orientation (deg)")
+    p.add_argument("--step-mm", type=_step, default=1.0,
+                   help=f"path sampling step along MoveL/MoveC (mm, at least {MIN_STEP})")
+    p.add_argument("--step-deg", type=_step, default=1.0,
+                   help=f"path sampling step in orientation and along MoveJ (deg, at least {MIN_STEP})")
     p.add_argument("-q", "--quiet", action="store_true", help="print errors only")
     from .preview.command import add_arguments as add_preview_arguments
     add_preview_arguments(p, preview_flag=True)
@@ -67,10 +79,7 @@ class _Progress:
 def run(args) -> int:
     source = Path(args.input)
     output = Path(args.output) if args.output else source.with_suffix(".rasm")
-    if output.resolve() == source.resolve():
-        raise UserError("the output would overwrite the input; give -o", exit_code=EXIT_USAGE)
-    if not output.parent.exists() and str(output.parent) not in ("", "."):
-        raise UserError(f"cannot write {output}: no directory {output.parent}", exit_code=EXIT_USAGE)
+    _check_arguments(args, source, output)
     progress = _Progress(sys.stderr.isatty())
     try:
         result = convert.convert_file(source, fmt=args.format, step_mm=args.step_mm, step_deg=args.step_deg,
@@ -78,32 +87,58 @@ def run(args) -> int:
     finally:
         progress.clear()
     _print_diagnostics(result, args.quiet)
-    written = False
-    if result.errors == 0 or args.allow_invalid:
-        _write(output, result.rasm)
-        written = True
+    write_rasm = result.errors == 0 or args.allow_invalid
+    outputs: list[tuple[Path | str, str]] = [(output, result.rasm)] if write_rasm else []
     if args.report:
-        _write(Path(args.report), json.dumps(result.report(str(output) if written else None), indent=1) + "\n")
-    summary = (f"{result.program.move_count()} moves in {len(result.program.subprograms)} program(s), "
-               f"{result.errors} error(s), {result.warnings} warning(s)")
-    if written:
-        mark = " (marked INVALID)" if result.errors else ""
-        if not args.quiet or result.errors:
-            print(f"postproc: wrote {output}{mark}: {summary}", file=sys.stderr)
-    else:
-        print(f"postproc: {summary}; nothing written (fix the errors, or use --allow-invalid)", file=sys.stderr)
+        outputs.append((args.report, json.dumps(result.report(str(output) if write_rasm else None), indent=1) + "\n"))
+    preview = None
     if args.preview or args.html:  # failures are drawn in red, so preview even an invalid program
-        from .preview.command import preview_conversion
-        preview_conversion(result, html=args.html, serve=args.preview, port=args.port, speed=args.speed,
-                           rasm_name=str(output))
+        from .preview import command as preview_command
+        from .preview.conversion import from_conversion
+        from robot_description import load
+
+        model = load()
+        preview = from_conversion(result, model, rasm_name=str(output) if write_rasm else None)
+        preview_command.say_if_cut_short(preview.trajectory)
+        if args.html:
+            outputs.append((args.html, preview_command.html_page(preview.trajectory, preview.markers,
+                                                                 preview.failed, args.html, args.speed, model)))
+    write_outputs(outputs)  # all or nothing: a failed run leaves every earlier output as it was
+    _print_summary(result, output if write_rasm else None, args.quiet)
+    if preview is not None:
+        if args.html:
+            preview_command.html_written(preview.trajectory, preview.markers, preview.failed, args.html)
+        if args.preview:
+            preview_command.serve_preview(preview.trajectory, preview.markers, preview.failed, args.port,
+                                          args.speed, model)
     return EXIT_INVALID if result.errors else 0
 
 
-def _write(path: Path, text: str) -> None:
-    try:
-        write_atomic(path, text)
-    except OSError as exc:
-        raise UserError(f"cannot write {path}: {exc.strerror or exc}", exit_code=EXIT_USAGE) from None
+def _check_arguments(args, source: Path, output: Path) -> None:
+    """Refuse, before converting, what would fail or replace a file it should not."""
+    kind = {".rasm": "a RASM source (assemble it with `rasm asm`)",
+            ".rbin": "a RASM binary (run it with `armctl run`)"}.get(source.suffix.lower())
+    if kind:
+        raise UserError(f"not a RoboDK program or target list: {kind}", file=str(source), exit_code=EXIT_USAGE)
+    if args.port is not None and not args.preview:
+        raise UserError("--port is the port of the --preview viewer: give --preview too", exit_code=EXIT_USAGE)
+    refuse_overlap([source], [("-o" if args.output else "the output", output), ("--report", args.report),
+                              ("--html", args.html)])
+    for path in (output, args.report, args.html):
+        parent = Path(path).parent if path else None
+        if parent is not None and str(parent) not in ("", ".") and not parent.is_dir():
+            raise UserError(f"cannot write {path}: no directory {parent}", exit_code=EXIT_USAGE)
+
+
+def _print_summary(result, written: Path | None, quiet: bool) -> None:
+    summary = (f"{result.program.move_count()} moves in {len(result.program.subprograms)} program(s), "
+               f"{result.errors} error(s), {result.warnings} warning(s)")
+    if written is not None:
+        mark = " (marked INVALID)" if result.errors else ""
+        if not quiet or result.errors:
+            print(f"postproc: wrote {written}{mark}: {summary}", file=sys.stderr)
+    else:
+        print(f"postproc: {summary}; nothing written (fix the errors, or use --allow-invalid)", file=sys.stderr)
 
 
 def _print_diagnostics(result, quiet: bool) -> None:

@@ -22,12 +22,17 @@ MAX_INSTRUCTIONS = MAX_U16 + 1  # the binary format's program counter is 16 bits
 _ROBODK_HINT = re.compile(r"RobotPost\s*\(|^\s*(import|from)\s+\w", re.M)
 
 
+SUFFIXES = {".py": "robodk", ".csv": "csv", ".json": "json"}
+
+
 def detect(text: str, suffix: str = "") -> str:
-    """The format of a file by its content (the file name decides only when the content does not)."""
+    """The format of a file by its extension, or by its content when the extension is not one of ours."""
+    if suffix.lower() in SUFFIXES:
+        return SUFFIXES[suffix.lower()]
     head = text.lstrip("\ufeff \t\r\n")
     if head[:1] in ("[", "{"):
         return "json"
-    if _ROBODK_HINT.search(text) or suffix.lower() == ".py":
+    if _ROBODK_HINT.search(text):
         return "robodk"
     return "csv"
 

@@ -15,7 +15,7 @@ from runtime.rasm.isa import RESERVED
 
 from .program import (ERROR, WARNING, Call, Comment, Grip, Message, Move, Pause, Program, RawCode, SetFrame,
                       SetOutput, SetSpeed, SetTool, SetZone, Unsupported, WaitInput)
-from .validate import Validation
+from .validate import MAX_WAIT_MS, Validation
 
 CODE_WIDTH = 48
 SPEED_SLOTS = ("joint", "joint_accel", "linear", "linear_accel")
@@ -121,6 +121,8 @@ def _instruction(ins, v: Validation, labels) -> tuple[str | None, str]:
         slots[SPEED_SLOTS.index(ins.quantity)] = number(ins.value)
         return "SPEED " + ", ".join(slots), ""
     if isinstance(ins, Pause):
+        if ins.ms > MAX_WAIT_MS:
+            return None, f"({ins.ms:.6g} ms: not converted, longer than a WAIT may be)"
         if ins.ms > 0 and number(ins.ms) != "0":
             return f"WAIT {number(ins.ms)}", ""
         if ins.ms > 0:  # written as WAIT 0 it would wait for the operator

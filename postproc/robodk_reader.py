@@ -349,6 +349,10 @@ class _Reader:
         for kw in call.keywords:
             if kw.arg in params:
                 bound[kw.arg] = _literal(kw.value, self.pose_names)
+            else:  # RoboDK's post would fail on it; the call is converted without it
+                self.program.diagnostics.append(Diagnostic(
+                    call.lineno, WARNING, f"{name}: unknown argument {kw.arg[:40]}= is ignored "
+                                          f"({name} takes {', '.join(params)})"))
         missing = [p for p in params[:required] if p not in bound]
         if missing:
             raise ValueError(f"missing argument {missing[0]}")

@@ -81,22 +81,52 @@ def _csv_rows(lines: list[str], file: str):
 # ------------------------------------------------------------------ JSON
 class _LineDict(dict):
     line = 0
+    value_lines: dict = {}  # key -> the line its value starts on
+
+
+class _LineList(list):
+    lines: list = []  # the line each element starts on
 
 
 def _json_with_lines(text: str, file: str):
-    """json.loads, but every object knows the line it starts on."""
+    """json.loads, but every object knows the line it starts on and the line of each value, and every
+    array the line of each element."""
     starts = [0] + [i + 1 for i, ch in enumerate(text) if ch == "\n"]
     decoder = json.JSONDecoder()
+    children: list[list[int]] = [[]]  # per container being parsed: where its values start
+
+    def line_of(index: int) -> int:
+        return bisect_right(starts, index)
+
+    def scan(s, idx):
+        value, end = inner_scan(s, idx)
+        children[-1].append(idx)
+        return value, end
 
     def parse_object(s_and_end, strict, scan_once, object_hook, object_pairs_hook, memo=None):
-        s, end = s_and_end
-        pairs, new_end = json.decoder.JSONObject(s_and_end, strict, scan_once, None, lambda p: p, memo)
+        children.append([])
+        try:
+            pairs, new_end = json.decoder.JSONObject(s_and_end, strict, scan, None, lambda p: p, memo)
+        finally:
+            value_starts = children.pop()
         obj = _LineDict(pairs)
-        obj.line = bisect_right(starts, end - 1)
+        obj.line = line_of(s_and_end[1] - 1)
+        obj.value_lines = {key: line_of(at) for (key, _), at in zip(pairs, value_starts)}
         return obj, new_end
 
+    def parse_array(s_and_end, scan_once):
+        children.append([])
+        try:
+            values, new_end = json.decoder.JSONArray(s_and_end, scan)
+        finally:
+            element_starts = children.pop()
+        array = _LineList(values)
+        array.lines = [line_of(at) for at in element_starts]
+        return array, new_end
+
     decoder.parse_object = parse_object
-    decoder.scan_once = json.scanner.py_make_scanner(decoder)
+    decoder.parse_array = parse_array
+    decoder.scan_once = inner_scan = json.scanner.py_make_scanner(decoder)
     try:
         return decoder.decode(text)
     except json.JSONDecodeError as exc:
@@ -108,6 +138,8 @@ def _json_with_lines(text: str, file: str):
 
 
 def read_json(text: str, file: str = "<input>") -> Program:
+    if not text.strip("\ufeff \t\r\n"):
+        _fail(file, 1, 'empty file: expected a JSON list of targets or {"targets": [...]}')
     doc = _json_with_lines(text, file)
     name = None
     if isinstance(doc, dict):
@@ -118,24 +150,26 @@ def read_json(text: str, file: str = "<input>") -> Program:
     elif isinstance(doc, list):
         targets = doc
     else:
-        _fail(file, 1, 'expected a list of targets or {"targets": [...]}')
+        _fail(file, 1, f'expected a JSON list of targets or {{"targets": [...]}}, not {type(doc).__name__}')
     rows = []
+    element_lines = getattr(targets, "lines", [])
     for i, item in enumerate(targets):
-        line = getattr(item, "line", None)
+        line = element_lines[i] if i < len(element_lines) else None
         if not isinstance(item, dict):
-            _fail(file, line, f"target {i + 1} is not an object")
+            _fail(file, line, f"target {i + 1} is not an object: {_shown(item)}")
         row = {}
         for key, value in item.items():
             k = key.lower()
+            at = item.value_lines.get(key, line)
             if k in ("joints", "xyz"):
                 keys = JOINT_KEYS if k == "joints" else POSE_KEYS[:3]
                 if not isinstance(value, list) or len(value) != len(keys):
-                    _fail(file, line, f'"{key}" must be a list of {len(keys)} numbers')
+                    _fail(file, at, f'"{key}" must be a list of {len(keys)} numbers')
                 row.update(zip(keys, value))
             elif k in KNOWN:
                 row[k] = value
             else:
-                _fail(file, line, f"unknown key {key!r} (keys: joints, xyz, pitch, roll, move, speed, gripper, "
+                _fail(file, at, f"unknown key {key!r} (keys: joints, xyz, pitch, roll, move, speed, gripper, "
                                   "pause_ms, name)")
         rows.append((line, row))
     program = _program(rows, file, "json", text.splitlines())
@@ -143,6 +177,11 @@ def read_json(text: str, file: str = "<input>") -> Program:
         program.subprograms[0].name = name.strip()
         program.main = name.strip()
     return program
+
+
+def _shown(value) -> str:
+    text = json.dumps(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 # ------------------------------------------------------------------ rows -> Program

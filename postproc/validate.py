@@ -23,8 +23,9 @@ from typing import Callable
 
 import numpy as np
 
+from runtime.errors import EXIT_USAGE, UserError
 from runtime.kinematics import Kinematics
-from runtime.motion.planner import MAX_STEP_DEG
+from runtime.motion.planner import MAX_PATH_SAMPLES, MAX_STEP_DEG
 from runtime.rasm.isa import INPUT_SIGNALS, SIGNAL_NAMES
 
 from . import poses
@@ -33,6 +34,11 @@ from .program import (ERROR, NOTE, WARNING, Call, Diagnostic, Grip, Message, Mov
 
 POINT_NAMES = ("shoulder", "elbow", "wrist", "J5", "tool point")
 CHUNK_SAMPLES = 1_000_000  # path samples solved at once: bounds memory on long programs
+# WAIT's operand is a float64, but the arm's clock sleeps at most threading.TIMEOUT_MAX seconds and a
+# pause of weeks is a slip (pause_ms=1e300): allow what a signed 32-bit millisecond count holds
+MAX_WAIT_MS = 2**31 - 1
+MAX_MOVE_SAMPLES = MAX_PATH_SAMPLES  # the planner refuses a move of more samples
+MAX_TOTAL_SAMPLES = 100_000_000  # a few minutes of checking; 100 000 moves at the default steps take 3 million
 
 
 @dataclass(frozen=True)
@@ -79,7 +85,7 @@ def validate(program: Program, kin: Kinematics, options: Options = Options(),
     _check_instructions(program, kin, v)
     _check_targets(program, kin, options, v)
     segments = _walk(program, kin, options, v)
-    _check_paths(kin, options, v, segments, progress)
+    _check_paths(kin, options, v, segments, progress, program.file)
     return v
 
 
@@ -145,6 +151,9 @@ def _check_instructions(program: Program, kin: Kinematics, v: Validation) -> Non
         elif isinstance(ins, Pause):
             if ins.ms == 0:
                 v.add(ins, NOTE, "a pause of 0 ms does nothing and is left out")
+            elif ins.ms > MAX_WAIT_MS:
+                v.add(ins, ERROR, f"a pause of {ins.ms:.6g} ms is longer than a WAIT may be "
+                                  f"({MAX_WAIT_MS} ms, about {MAX_WAIT_MS / 86_400_000:.1f} days)")
         elif isinstance(ins, SetOutput):
             _check_output(ins, v)
         elif isinstance(ins, WaitInput):
@@ -235,12 +244,36 @@ def _check_targets(program: Program, kin: Kinematics, options: Options, v: Valid
         label = _label(target, role)
         v.joints[id(target)] = q[i]
         if outside[i].any():
-            v.add(ins, ERROR, f"{label} is outside the joint limits: "
-                              + "; ".join(kin.model.limit_violations(q[i])))
+            v.add(ins, ERROR, f"{label} is outside the joint limits: " + "; ".join(limit_violations(kin.model, q[i])))
         elif disagree[i]:
             _explain_disagreement(kin, options, v, ins, target, label, expected[i], dpos[i], drot[i])
         if point_problems[i]:
             v.add(ins, ERROR, f"{label}: {point_problems[i]}")
+
+
+def limit_violations(model, joints_deg) -> list[str]:
+    """Why joints are outside the limits, each angle written so that it visibly differs from the limit."""
+    problems = []
+    for joint, value in zip(model.joints, joints_deg):
+        value = float(value)
+        if not math.isfinite(value):
+            problems.append(f"{joint.name} is {value}")
+        elif not joint.within_limits(value):
+            limit = joint.upper_deg if value > joint.upper_deg else joint.lower_deg
+            problems.append(f"{joint.name} {beyond(value, limit)} deg outside {joint.lower_deg:g}..{joint.upper_deg:g}")
+    return problems
+
+
+def beyond(value: float, limit: float) -> str:
+    """`value` (past `limit`) in 3 decimals, more when rounding would make it read as the limit itself,
+    and as 1e+308 rather than 309 digits when huge."""
+    if abs(value) >= 1e9:
+        return f"{value:.6g}"
+    for decimals in range(3, 13):
+        text = f"{value:.{decimals}f}"
+        if float(text) != limit:
+            return text
+    return repr(value)
 
 
 def _explain_disagreement(kin, options, v, ins, target, label, flange, dpos, drot) -> None:
@@ -423,7 +456,7 @@ def _wrap180(a: np.ndarray) -> np.ndarray:
     return 180.0 - np.mod(180.0 - a, 360.0)
 
 
-def _check_paths(kin, options, v, seg: _Segments, progress) -> None:
+def _check_paths(kin, options, v, seg: _Segments, progress, file: str = "<input>") -> None:
     if not seg.ins:
         return
     kinds = np.array(seg.kind)
@@ -435,17 +468,21 @@ def _check_paths(kin, options, v, seg: _Segments, progress) -> None:
     cart_moves = np.flatnonzero((kinds != "J") & sane)
     total = len(kinds)
     done = 0
-    for chunk in _chunks(joint_moves, np.max(np.abs(end[joint_moves] - start[joint_moves]), axis=1)
-                         / options.step_deg if joint_moves.size else np.zeros(0)):
-        _joint_paths(kin, options, v, seg, start[chunk], end[chunk], chunk)
-        done += len(chunk)
-        if progress:
-            progress("paths", done, total)
+    joint_counts = (np.max(np.abs(end[joint_moves] - start[joint_moves]), axis=1) / options.step_deg
+                    if joint_moves.size else np.zeros(0))
+    geometry = None
     if cart_moves.size:
         p0, pitch0, roll0 = target_pitch_roll(kin, start[cart_moves])
         p1, pitch1, roll1 = target_pitch_roll(kin, via[cart_moves])
         p2, pitch2, roll2 = target_pitch_roll(kin, end[cart_moves])
         geometry = _path_geometry(options, kinds[cart_moves], p0, p1, p2, pitch0, pitch2, roll0, roll2)
+    _refuse_oversampling(file, seg, options, joint_moves, joint_counts, cart_moves, geometry)
+    for chunk in _chunks(joint_moves, joint_counts):
+        _joint_paths(kin, options, v, seg, start[chunk], end[chunk], chunk)
+        done += len(chunk)
+        if progress:
+            progress("paths", done, total)
+    if geometry is not None:
         for rows in _chunks(np.arange(len(cart_moves)), geometry["n"]):
             _cartesian_paths(kin, options, v, seg, cart_moves[rows], start[cart_moves[rows]],
                              end[cart_moves[rows]], {k: a[rows] for k, a in geometry.items()},
@@ -453,6 +490,35 @@ def _check_paths(kin, options, v, seg: _Segments, progress) -> None:
             done += len(rows)
             if progress:
                 progress("paths", done, total)
+
+
+def _refuse_oversampling(file, seg, options, joint_moves, joint_counts, cart_moves, geometry) -> None:
+    """Refuse steps so fine that a move, or the program, would take more path samples than can be checked
+    (each sample is solved and held in memory; the robot's planner refuses a move of more samples too)."""
+    moves = [(joint_moves, np.zeros(len(joint_moves)), joint_counts)]
+    if geometry is not None:
+        moves.append((cart_moves, geometry["by_mm"], geometry["by_deg"]))
+    total = 0.0
+    for rows, by_mm, by_deg in moves:
+        if not len(rows):
+            continue
+        counts = np.maximum(by_mm, by_deg)
+        worst = int(np.argmax(counts))
+        if counts[worst] > MAX_MOVE_SAMPLES:
+            option, step = (("--step-deg", options.step_deg) if by_deg[worst] >= by_mm[worst] else
+                            ("--step-mm", options.step_mm))
+            raise UserError(f"{option} {step:g}: the move would take {_compact(counts[worst])} path samples "
+                            f"(at most {MAX_MOVE_SAMPLES}); give a larger {option}",
+                            file=file, line=seg.ins[rows[worst]].line, exit_code=EXIT_USAGE)
+        total += float(np.sum(counts))
+    if total > MAX_TOTAL_SAMPLES:
+        raise UserError(f"--step-mm {options.step_mm:g} / --step-deg {options.step_deg:g}: the program would take "
+                        f"{_compact(total)} path samples (at most {MAX_TOTAL_SAMPLES:.0e}); give larger steps",
+                        file=file, exit_code=EXIT_USAGE)
+
+
+def _compact(n: float) -> str:
+    return f"{n:.0f}" if n < 1e9 else f"{n:.2g}"
 
 
 def _chunks(indices: np.ndarray, counts: np.ndarray):
@@ -516,9 +582,10 @@ def _path_geometry(options, kinds, p0, p1, p2, pitch0, pitch2, roll0, roll2) -> 
         length[arc] = np.where(flat, length[arc], r * sw)
         collinear[arc] = flat
     angle = np.maximum(np.abs(pitch2 - pitch0), np.abs(roll2 - roll0))
-    n = np.maximum(np.where(arc, 3, 2),
-                   np.ceil(np.maximum(length / options.step_mm, angle / options.step_deg)).astype(np.int64) + 1)
-    return {"n": n, "length": length, "centre": centre, "u": u, "w": w, "radius": radius, "sweep": sweep,
+    by_mm, by_deg = length / options.step_mm, angle / options.step_deg
+    wanted = np.minimum(np.maximum(by_mm, by_deg), MAX_MOVE_SAMPLES + 1)  # more is refused before sampling
+    n = np.maximum(np.where(arc, 3, 2), np.ceil(wanted).astype(np.int64) + 1)
+    return {"n": n, "by_mm": by_mm, "by_deg": by_deg, "length": length, "centre": centre, "u": u, "w": w, "radius": radius, "sweep": sweep,
             "arc": arc & ~collinear, "collinear": collinear, "p0": p0, "p2": p2}
 
 
@@ -560,7 +627,7 @@ def _cartesian_paths(kin, options, v, seg, rows, q0, q1, geo, pitch0, pitch2, ro
     lower, upper = np.array(kin.model.lower_deg), np.array(kin.model.upper_deg)
     outside = ok[:, None] & ((q < lower - 1e-9) | (q > upper + 1e-9))
     report(outside.any(axis=1), lambda i, k: f"the {label[i]} leaves the joint limits: "
-                                             + "; ".join(kin.model.limit_violations(q[k])))
+                                             + "; ".join(limit_violations(kin.model, q[k])))
     radial = np.hypot(pts[:, 0], pts[:, 1])
     report(ok & (radial < options.singular_mm),
            lambda i, k: f"the {label[i]} passes the base axis (singularity: the base angle is undefined)")

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from runtime.cliutil import ArgumentParser, port_number, positive_float, run_main
+from runtime.cliutil import ArgumentParser, port_number, positive_float, refuse_overlap, run_main, write_output
 from runtime.errors import EXIT_USAGE, UserError
 
 PROG = "postproc-preview"
@@ -93,42 +93,68 @@ def preview_conversion(result, html: str | None = None, serve: bool = False, por
     show(preview.trajectory, preview.markers, preview.failed, html, port, speed, model, serve=serve)
 
 
-def show(trajectory, markers, failed, html: str | None = None, port: int | None = None, speed: float = 1.0,
-         model=None, out=None, serve: bool | None = None) -> None:
-    """Write the HTML file when `html` is given; serve until Ctrl-C / SIGTERM when `serve` is true
-    (by default: when no file is asked for)."""
-    from . import write_html
-    from .live import serve as serve_viewer
+def html_page(trajectory, markers, failed, path: str, speed: float = 1.0, model=None) -> str:
+    """The preview as one HTML file's text, built before anything is written."""
+    from . import html as build_html
     from .visualizer import PreviewError
 
-    out = out or sys.stderr
-    if serve is None:
-        serve = not html
-    if not trajectory.finished:
-        print(f"preview: the run ends early: {trajectory.outcome}", file=out)
     try:
-        if html:
-            try:
-                write_html(trajectory, markers, failed, html, speed_factor=speed, model=model)
-            except OSError as exc:
-                raise UserError(f"cannot write {html}: {exc.strerror or exc}", exit_code=EXIT_USAGE) from None
-            red = len(failed) + sum(1 for m in markers if m.failed)
-            print(f"preview: wrote {html} ({trajectory.duration_s:.1f} s of motion, "
-                  f"{len(markers) + len(failed) - red} targets, {red} failures in red)", file=out)
-        if serve:
-            serve_viewer(trajectory, markers, failed, port=port, speed_factor=speed, model=model, out=sys.stdout)
+        return build_html(trajectory, markers, failed, speed, model, f"Preview: {Path(path).stem}")
     except PreviewError as exc:
         raise UserError(str(exc), exit_code=EXIT_USAGE) from None
 
 
+def say_if_cut_short(trajectory, out=None) -> None:
+    if not trajectory.finished:
+        print(f"preview: the run ends early: {trajectory.outcome}", file=out or sys.stderr)
+
+
+def html_written(trajectory, markers, failed, path: str, out=None) -> None:
+    """The line that says an HTML preview was written and what it shows."""
+    red = len(failed) + sum(1 for m in markers if m.failed)
+    print(f"preview: wrote {path} ({trajectory.duration_s:.1f} s of motion, "
+          f"{len(markers) + len(failed) - red} targets, {red} failures in red)", file=out or sys.stderr)
+
+
+def serve_preview(trajectory, markers, failed, port: int | None = None, speed: float = 1.0, model=None) -> None:
+    """Serve the viewer until Ctrl-C / SIGTERM (a busy port is a one-line error)."""
+    from .live import serve as serve_viewer
+    from .visualizer import PreviewError
+
+    try:
+        serve_viewer(trajectory, markers, failed, port=port, speed_factor=speed, model=model, out=sys.stdout)
+    except PreviewError as exc:
+        raise UserError(str(exc), exit_code=EXIT_USAGE) from None
+
+
+def show(trajectory, markers, failed, html: str | None = None, port: int | None = None, speed: float = 1.0,
+         model=None, out=None, serve: bool | None = None) -> None:
+    """Write the HTML file when `html` is given; serve until Ctrl-C / SIGTERM when `serve` is true
+    (by default: when no file is asked for)."""
+    if serve is None:
+        serve = not html
+    say_if_cut_short(trajectory, out)
+    if html:
+        write_output(html, html_page(trajectory, markers, failed, html, speed, model))
+        html_written(trajectory, markers, failed, html, out)
+    if serve:
+        serve_preview(trajectory, markers, failed, port, speed, model)
+
+
 def run(args) -> int:
     from robot_description import load
+    from runtime.rasm.assembler import AssemblyError
 
     path = Path(args.input)
     if not path.is_file():
         raise UserError("no such file", file=str(path))
+    refuse_overlap([path], [("--html", args.html)])
     model = load()
-    trajectory, markers, failed = load_input(path, args.format, model)
+    try:
+        trajectory, markers, failed = load_input(path, args.format, model)
+    except AssemblyError as exc:  # every error already starts with file:line:col, as `rasm asm` prints them
+        print(exc.report, file=sys.stderr)
+        return exc.exit_code
     show(trajectory, markers, failed, args.html, args.port, args.speed, model)
     return 0
 

@@ -8,6 +8,7 @@ from where the move starts to its target.
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,25 +30,45 @@ class PreviewInput:
     failed: list[Marker | FailedPath]
 
 
-def trajectory_of_rasm(rasm: str, model: RobotModel, filename: str = "<rasm>") -> Trajectory:
+def trajectory_of_rasm(rasm: str, model: RobotModel, filename: str = "<rasm>", source: str | None = None) -> Trajectory:
     """Assemble RASM text in memory and simulate it. A source that does not assemble previews the arm at
-    home, with `outcome` saying why."""
+    home, with `outcome` saying why. `source`: the program the RASM was converted from, when the RASM
+    is not a file of its own (its errors are then told at the source line the RASM comment gives)."""
     from runtime.rasm.assembler import assemble
     from runtime.rasm.binary import load_program
 
     try:
         program = load_program(assemble(rasm, model, filename=filename, source_name=filename).to_bytes(), model)
     except UserError as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        return Trajectory(model.home_deg, model.home_gripper_deg, outcome=f"not run: {first}")
+        return Trajectory(model.home_deg, model.home_gripper_deg, outcome=f"not run: {_first_error(exc, rasm, source)}")
     return simulate(program, model)
+
+
+_SOURCE_LINE = re.compile(r";\s*(\d+)\b")
+
+
+def _first_error(exc: UserError, rasm: str, source: str | None) -> str:
+    """The first assembly error, at the converted program's line when the RASM is only in memory."""
+    diagnostics = getattr(exc, "diagnostics", None)
+    if source is None or not diagnostics:
+        text = str(exc).strip()
+        return text.splitlines()[0] if text else type(exc).__name__
+    first = next((d for d in diagnostics if d.severity == "error"), diagnostics[0])
+    lines = rasm.splitlines()
+    found = _SOURCE_LINE.search(lines[first.line - 1]) if 0 < first.line <= len(lines) else None
+    where = f"{source}:{found.group(1)}" if found else source
+    return f"{where}: the converted program does not assemble: {first.message}"
 
 
 def from_conversion(result, model: RobotModel, kin: Kinematics | None = None,
                     rasm_name: str | None = None) -> PreviewInput:
-    """Trajectory, markers and failures of a postproc conversion result (`rasm_name`: where its RASM went)."""
+    """Trajectory, markers and failures of a postproc conversion result (`rasm_name`: where its RASM went,
+    None when it was not written)."""
     kin = kin or Kinematics(model)
-    trajectory = trajectory_of_rasm(result.rasm, model, filename=rasm_name or result.program.file + ".rasm")
+    if rasm_name:
+        trajectory = trajectory_of_rasm(result.rasm, model, filename=rasm_name)
+    else:
+        trajectory = trajectory_of_rasm(result.rasm, model, filename="<converted>", source=result.program.file)
     markers, failed = overlay(result.program, result.validation, kin)
     return PreviewInput(trajectory, markers, failed)
 

@@ -1,12 +1,11 @@
 """The preview as one self-contained HTML file: no server, no network, opens from file://."""
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Sequence
 
 from robot_description import RobotModel, load
-from runtime.cliutil import write_atomic
+from runtime.cliutil import write_output
 from runtime.motion.trajectory import Trajectory
 
 from .draw import build
@@ -27,8 +26,5 @@ def write_html(trajectory: Trajectory, markers: Sequence[Marker], failed: Sequen
     """Write the preview to `path` atomically; the animation plays when the file is opened."""
     path = Path(path)
     text = html(trajectory, markers, failed, speed_factor, model, title or f"Preview: {path.stem}")
-    write_atomic(path, text.encode("utf-8"))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(path, 0o666 & ~umask)  # a file to share, not a private temporary one
+    write_output(path, text.encode("utf-8"))  # mode as for any new file: one to share
     return path
