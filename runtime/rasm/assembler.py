@@ -7,8 +7,8 @@ Every problem is collected; the caller gets all of them at once.
 """
 from __future__ import annotations
 
+import codecs
 import difflib
-
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,7 +17,7 @@ from robot_description import RobotModel
 
 from ..errors import EXIT_USAGE, UserError
 from . import isa
-from .binary import Constant, DebugInfo, Program, encode, round_f32
+from .binary import Constant, DebugInfo, Program, encode, read_capped, round_f32
 from .isa import Cond, ConstKind, GripMode, IOMode, Kind, Op
 from .parser import Line, Operand, Statement, Word, parse
 
@@ -850,9 +850,28 @@ def _warnings(asm: _Assembler, code, used_targets: set[str]) -> None:
 
 def assemble_file(path: str | Path, model: RobotModel, kinematics=None) -> Assembly:
     try:
-        source = Path(path).read_text(encoding="utf-8-sig")  # editors on Windows may write a BOM
-    except UnicodeDecodeError:
-        raise UserError("not a text file (expected UTF-8 RASM source)", file=str(path)) from None
+        data = read_capped(path, "RASM source")
     except OSError as exc:
         raise UserError(f"cannot read: {exc.strerror or exc}", file=str(path)) from None
-    return assemble(source, model, kinematics, filename=str(path))
+    return assemble(decode_source(data, str(path)), model, kinematics, filename=str(path))
+
+
+def decode_source(data: bytes, filename: str) -> str:
+    """UTF-8 text (editors on Windows may write a BOM), or a UserError at the first byte that is not."""
+    if data.startswith(isa.MAGIC):
+        raise UserError("not a text file: this is a compiled RASM program (use `rasm dis` to read it)",
+                        file=filename)
+    body = data[3:] if data.startswith(codecs.BOM_UTF8) else data
+    try:
+        return body.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line, col = _position(body[:exc.start].decode("utf-8"))
+        raise UserError("not a text file (expected UTF-8 RASM source)", file=filename, line=line, col=col) from None
+
+
+def _position(before: str) -> tuple[int, int]:
+    """Line and column of the character after `before`, counting lines as the assembler does."""
+    lines = before.splitlines(keepends=True)
+    if not lines or lines[-1].splitlines()[0] != lines[-1]:  # empty, or ends with a line break
+        return len(lines) + 1, 1
+    return len(lines), len(lines[-1]) + 1

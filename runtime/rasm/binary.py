@@ -40,6 +40,9 @@ CONSTANT = struct.Struct("<B3x5f")
 NUMBER = struct.Struct("<d")
 FLAG_DEBUG = 1
 FLAG_WIDE_LINES = 2
+# Far above the largest program the format holds (65 536 instructions, constants and numbers, with every
+# name 255 bytes long is about 55 MiB); a bound, so that /dev/zero or a stray huge file is refused, not read.
+MAX_FILE_BYTES = 64 * 1024 * 1024
 
 
 @dataclass(frozen=True)
@@ -149,13 +152,22 @@ def load_program(data: bytes | str | Path, model: RobotModel) -> LoadedProgram:
     if isinstance(data, (str, Path)):
         where = str(data)
         try:
-            data = Path(data).read_bytes()
+            data = read_capped(data, "a RASM binary")
         except OSError as exc:
             raise UserError(f"cannot read program: {exc.strerror or exc}", file=where) from None
     try:
         return _load(bytes(data), model)
     except _Bad as exc:
         raise UserError(str(exc), file=where, exit_code=EXIT_USAGE) from None
+
+
+def read_capped(path: str | Path, what: str, limit: int = MAX_FILE_BYTES) -> bytes:
+    """The file's bytes, or a UserError when there are more than `limit` of them (OSError passes through)."""
+    with open(path, "rb") as fh:
+        data = fh.read(limit + 1)
+    if len(data) > limit:
+        raise UserError(f"too large for {what}: more than {limit // 2**20} MiB", file=str(path))
+    return data
 
 
 def _looks_like_text(data: bytes) -> bool:

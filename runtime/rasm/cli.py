@@ -12,7 +12,7 @@ from typing import Sequence
 
 from robot_description import load
 
-from ..cliutil import ArgumentParser, run_main, write_atomic
+from ..cliutil import ArgumentParser, refuse_overlap, run_main, write_output
 from ..errors import EXIT_USAGE
 from .assembler import AssemblyError, assemble_file
 from .binary import encode, load_program
@@ -40,7 +40,8 @@ def cmd_asm(args) -> int:
         program.debug = None
     data = encode(program)
     out = Path(args.output) if args.output else Path(args.source).with_suffix(".rbin")
-    write_atomic(out, data)
+    refuse_overlap([args.source], [("-o" if args.output else "the output", out)])
+    write_output(out, data)
     if not args.quiet:
         print(f"{out}: {len(program.code)} instructions, {len(program.constants)} constants, "
               f"{program.var_count} variables, {len(data)} bytes", file=sys.stderr)
@@ -58,10 +59,11 @@ def cmd_check(args) -> int:
 
 
 def cmd_dis(args) -> int:
+    refuse_overlap([args.binary], [("-o", args.output)])
     program = load_program(args.binary, load())
     text = disassemble(program, title=f"disassembly of {Path(args.binary).name}")
     if args.output:
-        write_atomic(args.output, text)
+        write_output(args.output, text)
     else:
         sys.stdout.write(text)
     return 0
