@@ -2,8 +2,10 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
+import pytest
 
 
 def test_fk_json(cmd, kin):
@@ -49,3 +51,57 @@ def test_help_on_every_command(cmd):
     for argv in (["--help"], ["fk", "--help"], ["ik", "--help"]):
         r = cmd("armctl", *argv)
         assert r.returncode == 0 and "usage" in r.stdout
+
+
+# ---- angles of many turns ------------------------------------------------------------------------------------
+HUGE = [1e16, -1e16, 1e308, -1e300, 3.6e15 + 45, 1e15 + 0.5, 123456789.125, 2.0 ** 70]
+
+
+def _reject_nan(token):
+    raise AssertionError(f"{token} is not JSON")
+
+
+def _backends(model):
+    from runtime.kinematics import Kinematics, native
+    return [Kinematics(model, backend="numpy")] + ([Kinematics(model, backend="native")] if native.AVAILABLE else [])
+
+
+def test_fk_of_many_turns_equals_fk_of_the_angle_within_the_turn(model):
+    """fmod is exact, so FK(q) and FK(q mod 360) agree to rounding for every finite angle and joint."""
+    import math
+    for kin in _backends(model):
+        for value in HUGE:
+            for joint in range(5):
+                q = [10.0, 20.0, -30.0, -60.0, 15.0]
+                q[joint] = value
+                reduced = [math.fmod(v, 360.0) for v in q]
+                pose = kin.fk(q)
+                assert np.isfinite(pose).all(), (kin.backend, value, joint)
+                assert np.abs(pose - kin.fk(reduced)).max() <= 1e-9, (kin.backend, value, joint)
+        q = np.array([[1e16, 0, 0, -90, 0], [0, 1e308, 0, -90, 0], [7.25, 0, 2.0 ** 60, -90, 1e20]])
+        if kin.backend == "numpy":  # the native batch kernels answer NaN beyond 1e15 (tests/test_native.py)
+            assert np.abs(kin.fk_batch(q) - kin.fk_batch(np.fmod(q, 360))).max() <= 1e-9
+            assert np.abs(kin.positions_batch(q) - kin.positions_batch(np.fmod(q, 360))).max() <= 1e-9
+            points, ok = kin.validate_batch(q)
+            assert np.isfinite(points).all() and not ok.any()  # the limits are checked on the angles given
+
+
+@pytest.mark.parametrize("backend", ["numpy", "native"])
+def test_fk_command_never_prints_nan(cmd, kin, backend):
+    from runtime.kinematics import native
+    if backend == "native" and not native.AVAILABLE:
+        pytest.skip("native kernels not built")
+    r = cmd("armctl", "fk", "1e16", "0", "0", "0", "0", "--json", "--backend", backend)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout, parse_constant=_reject_nan)
+    assert np.allclose(out["position_mm"], kin.fk([math.fmod(1e16, 360), 0, 0, 0, 0])[:3, 3], atol=1e-9)
+    assert out["within_limits"] is False
+    text = cmd("armctl", "fk", "1e16", "0", "0", "0", "0", "--backend", backend)
+    assert text.returncode == 0 and "nan" not in text.stdout.lower()
+
+
+def test_fk_writes_huge_angles_compactly(cmd):
+    r = cmd("armctl", "fk", "1e308", "0", "0", "-90", "0")
+    assert r.returncode == 0 and "nan" not in r.stdout.lower()
+    assert "outside limits: joint1 1e+308 deg outside -90..90" in r.stdout
+    assert max(len(line) for line in r.stdout.splitlines()) < 120

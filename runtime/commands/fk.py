@@ -19,6 +19,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    import numpy as np
     from robot_description import load
     from ..errors import UserError
     from ..kinematics import Kinematics
@@ -29,8 +30,10 @@ def run(args) -> int:
         raise UserError(str(exc)) from None
     joints = [args.j1, args.j2, args.j3, args.j4, args.j5]
     pose = kin.fk(joints)
+    if not np.isfinite(pose).all():  # the kinematics reduce every finite angle: this would be a bug of ours
+        raise UserError(f"cannot compute the pose for joints {' '.join(map(_compact, joints))}")
     euler = kin.euler_deg(pose[:3, :3])
-    limits = kin.model.limit_violations(joints)
+    limits = _outside_limits(kin.model, joints)
     if args.json:
         print(json.dumps({
             "joints_deg": joints,
@@ -39,7 +42,7 @@ def run(args) -> int:
             "euler_deg": [[float(a) for a in sol] for sol in euler],
             "within_limits": not limits,
             "backend": kin.backend,
-        }))
+        }, allow_nan=False))
         return 0
     x, y, z = pose[:3, 3]
     print(f"position_mm  x={x:.3f}  y={y:.3f}  z={z:.3f}")
@@ -51,3 +54,13 @@ def run(args) -> int:
     if limits:
         print("outside limits: " + "; ".join(limits))
     return 0
+
+
+def _outside_limits(model, joints: list[float]) -> list[str]:
+    """The joints outside their limits, each angle written compactly (1e+308, not 309 digits)."""
+    return [f"{j.name} {_compact(q)} deg outside {j.lower_deg:g}..{j.upper_deg:g}"
+            for j, q in zip(model.joints, joints) if not j.within_limits(q)]
+
+
+def _compact(value: float) -> str:
+    return f"{value:.10g}"

@@ -4,6 +4,10 @@
 which is what users and programs speak. The numpy code here is the reference. `backend="native"`
 runs forward kinematics on the C kernels of native/ (same results within 1e-9 mm); `"auto"`, the
 default, uses them when they were built and the numpy reference otherwise. IK stays on numpy.
+
+Angles are reduced by whole turns exactly before any trigonometry, so `fk(q)` equals `fk(q mod 360)` for
+every finite angle on both backends. The native batch kernels reduce exactly up to |q| = 1e15 degrees
+and answer NaN (never "ok") beyond; the numpy paths reduce any finite angle.
 """
 from __future__ import annotations
 
@@ -42,9 +46,8 @@ class Kinematics:
     def fk(self, joints_deg) -> np.ndarray:
         """The 4x4 tool pose (mm) for five joint angles in degrees (a new array)."""
         if self._native is not None:
-            return self._native.fk(joints_deg)
-        q = np.radians(np.asarray(joints_deg, dtype=np.float64).reshape(1, 5))
-        return fk.fk_batch(self.geometry, q)[0]
+            return self._native.fk(joints_deg)  # reduces what its kernel cannot
+        return fk.fk_batch(self.geometry, _radians(np.asarray(joints_deg, dtype=np.float64).reshape(1, 5)))[0]
 
     def pose_evaluator(self):
         """A function `evaluate(joints_deg) -> 4x4` for one pose at a time, as fast as Python allows.
@@ -75,7 +78,7 @@ class Kinematics:
         (for a million poses, fresh memory costs more than the kinematics)."""
         if self._native is not None:
             return self._native.fk_batch(joints_deg, out)
-        return fk.fk_batch(self.geometry, np.radians(np.asarray(joints_deg, dtype=np.float64)), out)
+        return fk.fk_batch(self.geometry, _radians(joints_deg), out)
 
     def empty_poses(self, n: int) -> np.ndarray:
         """An uninitialised (n,4,4) array to pass as fk_batch(out=) call after call (cache-aligned
@@ -88,7 +91,7 @@ class Kinematics:
         """Tool points (N,3) in mm."""
         if self._native is not None:
             return self._native.positions_batch(joints_deg)
-        return fk.positions_batch(self.geometry, np.radians(np.asarray(joints_deg, dtype=np.float64)))
+        return fk.positions_batch(self.geometry, _radians(joints_deg))
 
     def validate_batch(self, joints_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Trajectory check in one pass: tool points (N,3) mm and ok (N,) bool, where ok means within
@@ -97,7 +100,7 @@ class Kinematics:
         if self._native is not None:
             return self._native.validate_batch(joints_deg)
         q = np.asarray(joints_deg, dtype=np.float64)
-        points = fk.frame_points_batch(self.geometry, np.radians(q))
+        points = fk.frame_points_batch(self.geometry, _radians(q))  # the limits are checked on q itself
         tol = 1e-9  # as Joint.within_limits and the table check of runtime.motion
         ok = np.all((q >= np.asarray(self.model.lower_deg) - tol) & (q <= np.asarray(self.model.upper_deg) + tol),
                     axis=1)
@@ -106,11 +109,11 @@ class Kinematics:
 
     def frame_points_batch(self, joints_deg: np.ndarray) -> np.ndarray:
         """Shoulder, elbow, wrist, J5 and tool points (N,5,3) in mm."""
-        return fk.frame_points_batch(self.geometry, np.radians(np.asarray(joints_deg, dtype=np.float64)))
+        return fk.frame_points_batch(self.geometry, _radians(joints_deg))
 
     def chain_fk(self, joints_deg) -> np.ndarray:
         """Equation (1) as the product of five matrices (slow; the reference for tests and benchmarks)."""
-        return fk.chain_fk(self.geometry, np.radians(np.asarray(joints_deg, dtype=np.float64)))
+        return fk.chain_fk(self.geometry, _radians(joints_deg))
 
     # orientation
     @staticmethod
@@ -138,6 +141,11 @@ class Kinematics:
     def pitch_roll_deg(joints_deg) -> tuple[float, float]:
         """The tool's pitch and roll in this model: J2+J3+J4 and J5."""
         return (joints_deg[1] + joints_deg[2] + joints_deg[3], joints_deg[4])
+
+
+def _radians(joints_deg) -> np.ndarray:
+    """Degrees to radians after the exact reduction by whole turns (see fk.reduce_turns)."""
+    return np.radians(fk.reduce_turns(joints_deg))
 
 
 _DEFAULT: Kinematics | None = None

@@ -40,6 +40,14 @@ class ChainGeometry:
         return self.base_mm + self.shoulder_mm
 
 
+def reduce_turns(q_deg) -> np.ndarray:
+    """Angles in degrees brought into (-360, 360) by whole turns, exactly (fmod does not round), so the
+    trigonometry gets a small argument: radians(1e16) has lost every digit of the angle within its turn,
+    fmod(1e16, 360) has not. FK(q) then equals FK(q mod 360) for every finite q; inf and NaN give NaN."""
+    with np.errstate(invalid="ignore"):
+        return np.fmod(np.asarray(q_deg, dtype=np.float64), 360.0)
+
+
 def joint_matrices(geometry: ChainGeometry, q_rad) -> list[np.ndarray]:
     """The five 4x4 joint matrices of equation (1)."""
     q1, q2, q3, q4, q5 = q_rad

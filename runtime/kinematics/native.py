@@ -11,6 +11,7 @@ When the extension was not built (no C compiler at install time) importing this 
 from __future__ import annotations
 
 import functools
+import math
 import threading
 import warnings
 from typing import Callable
@@ -33,6 +34,7 @@ else:
 
 AVAILABLE = _fk_native is not None
 LIMIT_TOL_DEG = 1e-9  # Joint.within_limits' tolerance
+MAX_EXACT_DEG = 1e15  # the kernels reduce angles exactly up to here (FK_MAX_ABS_DEG) and give NaN beyond
 TABLE_TOL_MM = 1e-9  # the motion checks' tolerance on the table plane
 
 PoseEvaluator = Callable[[object], np.ndarray]
@@ -121,7 +123,14 @@ class NativeFK:
             evaluate = self._per_thread.evaluate = self.evaluator()
         if type(joints_deg) is np.ndarray:
             joints_deg = _five(joints_deg)
-        return evaluate(joints_deg).copy()
+        pose = evaluate(joints_deg).copy()
+        # NaN in x (from J1..J4) or in R[2][2] (J2..J5): an angle beyond the kernel's exact reduction, or
+        # not finite. Whole turns come off exactly here (fmod does not round) for the finite ones.
+        if pose.item(3) != pose.item(3) or pose.item(10) != pose.item(10):
+            q = _five(joints_deg)
+            if all(map(math.isfinite, q)):
+                pose = evaluate([math.fmod(v, 360.0) for v in q]).copy()
+        return pose
 
     def fk_batch(self, joints_deg, out: np.ndarray | None = None) -> np.ndarray:
         q = _batch(joints_deg)
