@@ -6,10 +6,13 @@ crossed the wire (a read_word's reply too, so [posH, posL] for a position). `Tra
 SMBus-like object (smbus2 on the Pi, the simulator in --sim), so real runs can be traced as well.
 
     python -m runtime.motor.trace run.jsonl     # prints the moves a trace commanded, in joint angles
+
+The decoder also flags, as FILE:LINE findings and exit 1, what no servo should ever have been sent: a raw
+position outside its servo's range, a joint or the gripper outside its limits, a write to a move, time or
+LED register of the wrong length or kind, a write to the reset register.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import sys
@@ -200,53 +203,133 @@ class DecodedMove:
     joints_deg: tuple[float | None, ...]  # None for joints this move did not command
     gripper_deg: float | None
     line: int = 0
+    problems: tuple[str, ...] = ()  # why no servo should ever have been sent this (empty when fine)
+
+
+@dataclass(frozen=True)
+class Finding:
+    """Something in a trace that must never reach the board: an impossible position, a malformed write."""
+
+    line: int
+    message: str
+
+
+# Registers written with a block of a fixed length (the per-servo move registers are added below).
+_BLOCK_REGISTERS = {r.address: r for r in R.REGISTERS if r.transfer is R.Transfer.WRITE_BLOCK}
+_WRITE_OPS = ("write_byte", "write_byte_data", "write_word", "write_block")
 
 
 @dataclass
 class TraceDecoder:
-    """Feeds transactions in order; keeps the time register, as the board does."""
+    """Feeds transactions in order; keeps the time register, as the board does, and records findings."""
 
     model: RobotModel = field(default_factory=load)
     moves: list[DecodedMove] = field(default_factory=list)
+    findings: list[Finding] = field(default_factory=list)
     _time_ms: int = 0
 
     def feed(self, rec: dict, line: int = 0) -> None:
         if rec.get("error") is not None:
             return  # the board did not take it; a retry follows as its own line
         op, reg, data = rec["op"], rec.get("reg"), rec.get("data") or []
-        if op != "write_block" or reg is None:
+        if op not in _WRITE_OPS or reg is None:
             return
-        if reg == R.MOVE_ALL_TIME.address and len(data) == R.MOVE_ALL_TIME.length:
+        problem = self._write_problem(op, reg, data)
+        if problem:
+            self.findings.append(Finding(line, problem))
+            return
+        if op != "write_block":
+            return
+        if reg == R.MOVE_ALL_TIME.address:
             self._time_ms = R.from_be(data[0], data[1])
-        elif reg == R.MOVE_ALL.address and len(data) == R.MOVE_ALL.length:
+        elif reg == R.MOVE_ALL.address:
             raws = dict(zip(R.SERVO_IDS, R.decode_move_all(data)))
-            self.moves.append(self._move(rec["t"], self._time_ms, raws, line))
-        else:
-            servo_id = R.servo_of_register(reg, R.MOVE_ONE_BASE)
-            if servo_id is not None and len(data) == R.MOVE_ONE_BASE.length:
-                raw, duration = R.from_be(data[0], data[1]), R.from_be(data[2], data[3])
-                self.moves.append(self._move(rec["t"], duration, {servo_id: raw}, line))
+            self._add_move(rec["t"], self._time_ms, raws, line)
+        elif R.servo_of_register(reg, R.MOVE_ONE_BASE) is not None:
+            raw, duration = R.from_be(data[0], data[1]), R.from_be(data[2], data[3])
+            self._add_move(rec["t"], duration, {R.servo_of_register(reg, R.MOVE_ONE_BASE): raw}, line)
+
+    @staticmethod
+    def _write_problem(op: str, reg: int, data: list[int]) -> str | None:
+        """What is wrong with a write the board took, as the board's protocol defines it, or None."""
+        known = _BLOCK_REGISTERS.get(reg)
+        servo_id = R.servo_of_register(reg, R.MOVE_ONE_BASE)
+        if known is None and servo_id is not None:
+            known = R.MOVE_ONE_BASE
+        if known is None:
+            if reg == R.RESET.address:
+                return f"{op} to register 0x{reg:02X} (reset), which hangs the board"
+            return None
+        name = known.name if servo_id is None else f"{known.name} of servo {servo_id}"
+        if op != "write_block":
+            return f"{op} to register 0x{reg:02X} ({name}), which takes a {known.length}-byte block write"
+        if len(data) != known.length:
+            return f"write_block to register 0x{reg:02X} ({name}) with {len(data)} bytes, expected {known.length}"
+        return None
+
+    def _add_move(self, t: float, duration_ms: int, raws: dict[int, int], line: int) -> None:
+        move = self._move(t, duration_ms, raws, line)
+        self.moves.append(move)
+        if move.problems:
+            self.findings.append(Finding(line, "; ".join(move.problems)))
 
     def _move(self, t: float, duration_ms: int, raws: dict[int, int], line: int) -> DecodedMove:
         joints = tuple(
             j.from_servo_deg(self.model.servo(j.servo_id).from_raw(raws[j.servo_id])) if j.servo_id in raws
             else None for j in self.model.joints)
-        g = self.model.gripper.servo_id
-        gripper = self.model.servo(g).from_raw(raws[g]) if g in raws else None
-        return DecodedMove(t, duration_ms, raws, joints, gripper, line)
+        g = self.model.gripper
+        gripper = self.model.servo(g.servo_id).from_raw(raws[g.servo_id]) if g.servo_id in raws else None
+        return DecodedMove(t, duration_ms, raws, joints, gripper, line, self._move_problems(raws, joints, gripper))
+
+    def _move_problems(self, raws: dict[int, int], joints, gripper: float | None) -> tuple[str, ...]:
+        """Raw positions outside a servo's range; else joints outside their limits, the gripper outside its."""
+        problems = []
+        for servo_id, raw in sorted(raws.items()):
+            lo, hi = self.model.servo(servo_id).raw_range
+            if not lo <= raw <= hi:
+                problems.append(f"servo {servo_id} raw position {raw} outside {lo}..{hi}")
+        if problems:
+            return tuple(problems)
+        for joint, value in zip(self.model.joints, joints):
+            if value is not None and not joint.within_limits(value):
+                problems.append(f"{joint.name} {value:.3f} deg outside {joint.lower_deg:g}..{joint.upper_deg:g}")
+        g = self.model.gripper
+        if gripper is not None and not g.min_deg - 1e-9 <= gripper <= g.max_deg + 1e-9:
+            problems.append(f"gripper {gripper:.3f} deg outside {g.min_deg:g}..{g.max_deg:g}")
+        return tuple(problems)
 
 
-def read_records(lines: Iterable[str], source: str = "<trace>") -> Iterable[tuple[int, dict]]:
+class TraceError(ValueError):
+    """A trace that cannot be read as one: `line` is where (None for the file as a whole)."""
+
+    def __init__(self, source: str, line: int | None, message: str):
+        super().__init__(f"{source}:{line}: {message}" if line is not None else f"{source}: {message}")
+        self.source, self.line, self.message = source, line, message
+
+    def report(self) -> str:
+        """The one line the decoder prints: FILE:LINE: error: ... (trace: FILE: error: ... without a line)."""
+        if self.line is None:
+            return f"trace: {self.source}: error: {self.message}"
+        return f"{self.source}:{self.line}: error: {self.message}"
+
+
+def read_records(lines: Iterable[str | bytes], source: str = "<trace>") -> Iterable[tuple[int, dict]]:
     for number, text in enumerate(lines, 1):
+        if isinstance(text, bytes):
+            try:
+                text = text.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                raise TraceError(source, number, f"not a bus trace: byte 0x{text[exc.start]:02x} at column "
+                                                 f"{exc.start + 1} is not UTF-8 text") from None
         if not text.strip():
             continue
         try:
             rec = json.loads(text)
         except json.JSONDecodeError as exc:
-            raise ValueError(f"{source}:{number}: not JSON: {exc.msg}") from None
+            raise TraceError(source, number, f"not JSON: {exc.msg}") from None
         problem = _record_problem(rec)
         if problem:
-            raise ValueError(f"{source}:{number}: not a bus-trace record: {problem}")
+            raise TraceError(source, number, f"not a bus-trace record: {problem}")
         yield number, rec
 
 
@@ -267,13 +350,19 @@ def _record_problem(rec) -> str | None:
     return None
 
 
-def decode_moves(source, model: RobotModel | None = None) -> list[DecodedMove]:
-    """Moves from a trace: a path, a list of JSON lines, or a list of records/Transactions."""
+def decode_trace(source, model: RobotModel | None = None) -> TraceDecoder:
+    """The decoder after a whole trace: a path, a list of JSON lines, or a list of records/Transactions.
+
+    A file that cannot be read, or a line that is not a transaction, raises TraceError."""
     decoder = TraceDecoder(model or load())
     if isinstance(source, (str, bytes)) or hasattr(source, "__fspath__"):
-        with open(source, encoding="utf-8") as fh:
-            for number, rec in read_records(fh, str(source)):
-                decoder.feed(rec, number)
+        name = os.fsdecode(source)
+        try:
+            with open(source, "rb") as fh:
+                for number, rec in read_records(fh, name):
+                    decoder.feed(rec, number)
+        except OSError as exc:
+            raise TraceError(name, None, exc.strerror or str(exc)) from None
     else:
         for number, item in enumerate(source, 1):
             if isinstance(item, Transaction):
@@ -281,7 +370,12 @@ def decode_moves(source, model: RobotModel | None = None) -> list[DecodedMove]:
             elif isinstance(item, str):
                 item = json.loads(item)
             decoder.feed(item, number)
-    return decoder.moves
+    return decoder
+
+
+def decode_moves(source, model: RobotModel | None = None) -> list[DecodedMove]:
+    """Moves from a trace (see decode_trace); findings are in each move's `problems`."""
+    return decode_trace(source, model).moves
 
 
 def commanded_poses(moves: list[DecodedMove], model: RobotModel | None = None):
@@ -298,32 +392,42 @@ def commanded_poses(moves: list[DecodedMove], model: RobotModel | None = None):
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m runtime.motor.trace",
-                                description="Print the moves a bus trace commanded, in model joint angles.")
+    from ..cliutil import ArgumentParser
+    from ..errors import EXIT_INVALID, EXIT_USAGE
+
+    p = ArgumentParser(prog="python -m runtime.motor.trace",
+                       description="Print the moves a bus trace commanded, in model joint angles, and flag (on "
+                                   "stderr, exit 1) what no servo should ever have been sent: positions outside "
+                                   "a servo's raw range or a joint's limits, malformed writes.")
     p.add_argument("trace", help="a --bus-trace file (JSON lines)")
     p.add_argument("--json", action="store_true", help="one JSON object per move")
     args = p.parse_args(argv)
     try:
-        moves = decode_moves(args.trace)
-    except (OSError, ValueError) as exc:
-        print(f"trace: error: {exc}", file=sys.stderr)
-        return 2
+        decoder = decode_trace(args.trace)
+    except TraceError as exc:
+        print(exc.report(), file=sys.stderr)
+        return EXIT_USAGE
     try:
-        _print_moves(moves, args.json)
+        _print_moves(decoder.moves, args.json)
     except BrokenPipeError:  # `| head`
         sys.stderr.close()
-    return 0
+        return 0
+    for finding in decoder.findings:
+        print(f"{args.trace}:{finding.line}: error: {finding.message}", file=sys.stderr)
+    return EXIT_INVALID if decoder.findings else 0
 
 
 def _print_moves(moves: list[DecodedMove], as_json: bool) -> None:
     for m in moves:
         if as_json:
-            print(json.dumps({"t": m.t, "duration_ms": m.duration_ms, "joints_deg": list(m.joints_deg),
-                              "gripper_deg": m.gripper_deg, "raw": m.raws}))
+            print(json.dumps({"t": m.t, "line": m.line, "duration_ms": m.duration_ms,
+                              "joints_deg": list(m.joints_deg), "gripper_deg": m.gripper_deg, "raw": m.raws,
+                              "problems": list(m.problems)}))
         else:
             joints = " ".join("-" if v is None else f"{v:8.3f}" for v in m.joints_deg)
             grip = "-" if m.gripper_deg is None else f"{m.gripper_deg:.3f}"
-            print(f"t={m.t:9.3f}s  {m.duration_ms:5d} ms  joints {joints}  gripper {grip}")
+            flag = "  (impossible: see stderr)" if m.problems else ""
+            print(f"t={m.t:9.3f}s  {m.duration_ms:5d} ms  joints {joints}  gripper {grip}{flag}")
 
 
 if __name__ == "__main__":
