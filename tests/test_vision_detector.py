@@ -175,15 +175,15 @@ def test_colour_file_syntax_error_has_a_line(tmp_path):
 
 
 def test_one_blur_and_one_hsv_conversion_serve_every_colour(detector, monkeypatch):
-    import cv2
+    from runtime.vision import opencv
     frame = scenes.make_scene(np.random.default_rng(4)).frame
-    calls = {"GaussianBlur": 0, "cvtColor": 0}
+    calls = {"blur": 0, "bgr_to_hsv": 0}
     for name in calls:
-        real = getattr(cv2, name)
+        real = getattr(opencv, name)
 
         def counting(*a, _real=real, _name=name, **k):
             calls[_name] += 1
             return _real(*a, **k)
-        monkeypatch.setattr(cv2, name, counting)
+        monkeypatch.setattr(opencv, name, counting)
     found = detector.detect(frame)
-    assert len(found) == 3 and calls == {"GaussianBlur": 1, "cvtColor": 1}
+    assert len(found) == 3 and calls == {"blur": 1, "bgr_to_hsv": 1}

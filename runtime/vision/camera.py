@@ -1,4 +1,4 @@
-"""Frame sources, the one place that opens cameras, video files and images through OpenCV.
+"""Frame sources: the one place that opens cameras, video files and images (through `opencv`).
 
 Every source has `read() -> frame or None` (a BGR uint8 array; None when there are no more frames or
 the camera stopped delivering) and `close()`. `open_source(spec)` picks one from a string:
@@ -11,10 +11,10 @@ import os
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
-import cv2
 import numpy as np
 
 from ..errors import UserError
+from . import opencv
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".ppm", ".pgm")
 
@@ -41,7 +41,7 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
         data = np.fromfile(str(p), dtype=np.uint8)
     except OSError as exc:
         raise CameraError(f"cannot read: {exc.strerror}", file=str(p)) from None
-    frame = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+    frame = opencv.decode(data)
     if frame is None:
         raise CameraError("not an image OpenCV can read (PNG, JPEG, BMP, TIFF, WebP, PPM)", file=str(p))
     return frame
@@ -59,10 +59,10 @@ def check_image_suffix(path: str | os.PathLike) -> str:
 def encode_image(frame: np.ndarray, suffix: str) -> bytes:
     """The bytes of an image file of the given type (".png", ".jpg", ...), for atomic writing."""
     suffix = check_image_suffix("image" + suffix)
-    ok, buf = cv2.imencode(suffix.lower(), frame)
-    if not ok:
+    data = opencv.encode(frame, suffix)
+    if data is None:
         raise CameraError(f"OpenCV could not encode a {suffix} image")
-    return buf.tobytes()
+    return data
 
 
 class UsbCamera:
@@ -72,25 +72,22 @@ class UsbCamera:
 
     def __init__(self, device: int | str = 0, width: int = 640, height: int = 480, fps: float = 30.0):
         self.device = device
-        self._cap = cv2.VideoCapture(device)
-        if not self._cap.isOpened():
-            self._cap.release()
+        cap = opencv.open_capture(device)
+        if cap is None:
             name = f"/dev/video{device}" if isinstance(device, int) else device
             raise CameraError(f"cannot open camera {name} (is it plugged in, and is the device readable?)")
-        self._cap.set(cv2.CAP_PROP_FRAME_WIDTH, width)
-        self._cap.set(cv2.CAP_PROP_FRAME_HEIGHT, height)
-        self._cap.set(cv2.CAP_PROP_FPS, fps)
-        self._cap.set(cv2.CAP_PROP_BUFFERSIZE, 1)  # the newest frame, not one from a backlog
+        cap.request_format(width, height, fps)
+        self._cap = cap
 
     def read(self) -> np.ndarray | None:
         for _ in range(self.RETRIES):
-            ok, frame = self._cap.read()
-            if ok and frame is not None:
+            frame = self._cap.read()
+            if frame is not None:
                 return frame
         return None
 
     def close(self) -> None:
-        self._cap.release()
+        self._cap.close()
 
 
 class VideoFile:
@@ -101,20 +98,20 @@ class VideoFile:
         if not self.path.is_file():
             raise CameraError("no such video file", file=str(self.path))
         self.loop = loop
-        self._cap = cv2.VideoCapture(str(self.path))
-        if not self._cap.isOpened():
-            self._cap.release()
+        cap = opencv.open_capture(str(self.path))
+        if cap is None:
             raise CameraError("not a video OpenCV can read", file=str(self.path))
+        self._cap = cap
 
     def read(self) -> np.ndarray | None:
-        ok, frame = self._cap.read()
-        if not ok and self.loop:
-            self._cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
-            ok, frame = self._cap.read()
-        return frame if ok else None
+        frame = self._cap.read()
+        if frame is None and self.loop:
+            self._cap.rewind()
+            frame = self._cap.read()
+        return frame
 
     def close(self) -> None:
-        self._cap.release()
+        self._cap.close()
 
 
 class ImageFolder:

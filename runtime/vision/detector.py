@@ -10,10 +10,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 
-import cv2
 import numpy as np
 
 from . import colors as colors_mod
+from . import opencv
 from .colors import REFERENCE_WIDTH, Color, ColorTable
 
 
@@ -69,15 +69,15 @@ class Detector:
         small = self._shrink(frame, self.table.settings.process_width)
         h, w = small.shape[:2]
         blur_k, _, _ = self._kernels_for(w)
-        small = cv2.GaussianBlur(small, (blur_k, blur_k), 0)
-        hsv = cv2.cvtColor(small, cv2.COLOR_BGR2HSV)
+        small = opencv.blur(small, blur_k)
+        hsv = opencv.bgr_to_hsv(small)
         return Prepared(hsv, width / w, height / h, width, height, self._value_scale(hsv))
 
     def _value_scale(self, hsv: np.ndarray) -> float:
         reference = self.table.settings.exposure_reference
         if not reference:
             return 1.0
-        return min(1.0, max(MIN_VALUE_SCALE, cv2.mean(hsv)[2] / reference))
+        return min(1.0, max(MIN_VALUE_SCALE, opencv.channel_means(hsv)[2] / reference))
 
     @staticmethod
     def _shrink(frame: np.ndarray, target_width: int) -> np.ndarray:
@@ -88,9 +88,9 @@ class Detector:
         target_height = max(1, round(height * target_width / width))
         small = frame
         while small.shape[1] // 2 >= target_width and small.shape[0] // 2 >= target_height:
-            small = cv2.resize(small, (small.shape[1] // 2, small.shape[0] // 2), interpolation=cv2.INTER_AREA)
+            small = opencv.shrink(small, small.shape[1] // 2, small.shape[0] // 2)
         if small.shape[1] != target_width or small.shape[0] != target_height:
-            small = cv2.resize(small, (target_width, target_height), interpolation=cv2.INTER_AREA)
+            small = opencv.shrink(small, target_width, target_height)
         return small
 
     def _kernels_for(self, processing_width: int) -> tuple:
@@ -102,8 +102,8 @@ class Detector:
             open_k = _odd_at_least(sizes.open_px * px)  # removes specks narrower than ~open_px
             join_k = _odd_at_least(sizes.join_px * px + 1)  # bridges gaps up to ~join_px
             k = (max(3, blur_k),
-                 cv2.getStructuringElement(cv2.MORPH_RECT, (open_k, open_k)) if open_k > 1 else None,
-                 cv2.getStructuringElement(cv2.MORPH_RECT, (join_k, join_k)) if join_k > 1 else None)
+                 opencv.square_kernel(open_k) if open_k > 1 else None,
+                 opencv.square_kernel(join_k) if join_k > 1 else None)
             self._kernels[processing_width] = k
         return k
 
@@ -115,25 +115,23 @@ class Detector:
         for band in color.bands:
             h, s, v = band.lower
             lower = (h, s, int(v * k)) if k != 1.0 else band.lower
-            part = cv2.inRange(hsv, lower, band.upper)
-            mask = part if mask is None else cv2.bitwise_or(mask, part, dst=mask)
+            part = opencv.in_range(hsv, lower, band.upper)
+            mask = part if mask is None else opencv.merge_into(mask, part)
         _, open_kernel, _ = self._kernels_for(hsv.shape[1])
         if open_kernel is not None:
-            mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, open_kernel)
+            mask = opencv.opened(mask, open_kernel)
         return mask
 
     def find_in(self, prepared: Prepared, color: Color) -> Detection | None:
         mask = self.mask(prepared, color)
         _, _, join_kernel = self._kernels_for(mask.shape[1])
-        joined = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, join_kernel) if join_kernel is not None else mask
-        # Outer contours are much cheaper than labelling every pixel, and give the same outer regions.
-        contours, _ = cv2.findContours(joined, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-        if not contours:
+        joined = opencv.closed(mask, join_kernel) if join_kernel is not None else mask
+        box = opencv.largest_region_box(joined)
+        if box is None:
             return None
-        largest = max(contours, key=cv2.contourArea) if len(contours) > 1 else contours[0]
-        x, y, w, h = cv2.boundingRect(largest)
+        x, y, w, h = box
         sx, sy = prepared.scale_x, prepared.scale_y
-        area = int(round(cv2.countNonZero(mask[y:y + h, x:x + w]) * sx * sy))
+        area = int(round(opencv.count_set(mask[y:y + h, x:x + w]) * sx * sy))
         min_area = self.table.settings.min_area_px * (prepared.frame_width / REFERENCE_WIDTH) ** 2
         if area < max(1.0, min_area):
             return None
@@ -161,8 +159,8 @@ def annotate(frame: np.ndarray, detections: Sequence[Detection], table: ColorTab
     for d in detections:
         bgr = table.get(d.color).draw_bgr
         x, y, w, h = d.box
-        cv2.rectangle(out, (x, y), (x + w - 1, y + h - 1), bgr, 2)
+        opencv.draw_rectangle(out, (x, y), (x + w - 1, y + h - 1), bgr, 2)
         cx, cy = (int(v) for v in d.center)
-        cv2.drawMarker(out, (cx, cy), bgr, cv2.MARKER_CROSS, 10, 2)
-        cv2.putText(out, d.color, (x, max(12, y - 4)), cv2.FONT_HERSHEY_SIMPLEX, scale, bgr, 2, cv2.LINE_AA)
+        opencv.draw_cross(out, (cx, cy), bgr, 10, 2)
+        opencv.draw_text(out, d.color, (x, max(12, y - 4)), scale, bgr, 2, smooth=True)
     return out

@@ -6,8 +6,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
+
+from . import opencv
 
 # Hue ranges (OpenCV 0-180) that real objects of each colour show; red straddles 0.
 HUES = {"red": ((0, 4), (171, 179)), "green": ((48, 78),), "blue": ((102, 122),)}
@@ -20,12 +21,12 @@ class Scene:
 
 
 def _box_of(mask: np.ndarray) -> tuple[int, int, int, int]:
-    x, y, w, h = cv2.boundingRect(mask)
+    x, y, w, h = opencv.bounding_box(mask)
     return (x, y, w, h)
 
 
 def _hsv_to_bgr(h: float, s: float, v: float) -> tuple[int, int, int]:
-    px = cv2.cvtColor(np.uint8([[[h, s, v]]]), cv2.COLOR_HSV2BGR)[0, 0]
+    px = opencv.hsv_to_bgr(np.uint8([[[h, s, v]]]))[0, 0]
     return tuple(int(c) for c in px)
 
 
@@ -33,7 +34,7 @@ def table_background(rng: np.random.Generator, width: int, height: int) -> np.nd
     """A low-saturation table: a light gradient, a slight tint and some wood-like texture."""
     yy, xx = np.mgrid[0:height, 0:width].astype(np.float32)
     base = rng.uniform(110, 190) + rng.uniform(-40, 40) * (xx / width - 0.5) + rng.uniform(-30, 30) * (yy / height)
-    texture = cv2.GaussianBlur(rng.normal(0, 12, (height, width)).astype(np.float32), (0, 0), 3)
+    texture = opencv.blur(rng.normal(0, 12, (height, width)).astype(np.float32), 0, sigma=3)
     tint = rng.uniform(0.95, 1.05, 3).astype(np.float32)
     img = (base + texture)[..., None] * tint
     return np.clip(img, 0, 255).astype(np.uint8)
@@ -64,9 +65,9 @@ def make_scene(rng: np.random.Generator, width: int = 640, height: int = 480, co
         mask = np.zeros((height, width), np.uint8)
         centre = (at[0] + size[0] // 2, at[1] + size[1] // 2)
         if rng.random() < 0.6:
-            cv2.ellipse(mask, centre, (size[0] // 2, size[1] // 2), 0, 0, 360, 255, -1)
+            opencv.fill_ellipse(mask, centre, (size[0] // 2, size[1] // 2), 255)
         else:
-            cv2.rectangle(mask, at, (at[0] + size[0] - 1, at[1] + size[1] - 1), 255, -1)
+            opencv.draw_rectangle(mask, at, (at[0] + size[0] - 1, at[1] + size[1] - 1), 255, opencv.FILLED)
         lo, hi = HUES[name][int(rng.integers(len(HUES[name])))]
         hue, sat, val = rng.uniform(lo, hi), rng.uniform(170, 250), rng.uniform(150, 235)
         # Shading: brighter towards the top left, like a lamp above the table.
@@ -94,13 +95,13 @@ def _occlude(rng, frame, mask, box) -> np.ndarray:
     occ = np.zeros_like(mask)
     if rng.random() < 0.5:
         cut = int(w * rng.uniform(0.2, 0.4))
-        cv2.rectangle(occ, (x + w - cut, y - 10), (x + w + 10, y + h + 10), 255, -1)
+        opencv.draw_rectangle(occ, (x + w - cut, y - 10), (x + w + 10, y + h + 10), 255, opencv.FILLED)
     else:
         bar = int(rng.integers(4, 8))
         mid = y + h // 2
-        cv2.rectangle(occ, (x - 10, mid - bar // 2), (x + w + 10, mid + bar // 2), 255, -1)
+        opencv.draw_rectangle(occ, (x - 10, mid - bar // 2), (x + w + 10, mid + bar // 2), 255, opencv.FILLED)
     frame[occ > 0] = grey
-    return cv2.bitwise_and(mask, cv2.bitwise_not(occ))
+    return mask & ~occ
 
 
 def _specks(rng, frame, colors, objects, clearance: int = 30) -> None:
@@ -114,7 +115,7 @@ def _specks(rng, frame, colors, objects, clearance: int = 30) -> None:
             if any(x - clearance < cx < x + w + clearance and y - clearance < cy < y + h + clearance
                    for x, y, w, h in objects):
                 continue
-            cv2.circle(frame, (cx, cy), int(rng.integers(1, 3)), bgr, -1)
+            opencv.fill_circle(frame, (cx, cy), int(rng.integers(1, 3)), bgr)
 
 
 def relight(frame: np.ndarray, gain: float, cast=(1.0, 1.0, 1.0)) -> np.ndarray:
@@ -127,7 +128,7 @@ def add_noise(rng: np.random.Generator, frame: np.ndarray, sigma: float) -> np.n
 
 
 def defocus(frame: np.ndarray, ksize: int) -> np.ndarray:
-    return cv2.GaussianBlur(frame, (ksize, ksize), 0)
+    return opencv.blur(frame, ksize)
 
 
 def iou(a, b) -> float:

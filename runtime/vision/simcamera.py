@@ -14,11 +14,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
-import cv2
 import numpy as np
 
 from ..errors import UserError
 from ..kinematics import Kinematics, default
+from . import opencv
 from .pinhole import Mount, Pinhole
 
 DEFAULT_SCENE = Path(__file__).with_name("sim_scene.json")
@@ -88,9 +88,8 @@ class SimCamera:
         for _, x, y, r, bgr in sorted(drawn, reverse=True):
             if abs(x) > 1e5 or abs(y) > 1e5:
                 continue
-            shift = 4  # sub-pixel drawing; OpenCV's integer point i is the centre of pixel i, hence -0.5
-            cv2.circle(frame, (int(round((x - 0.5) * 16)), int(round((y - 0.5) * 16))), max(1, int(round(r * 16))),
-                       bgr, -1, cv2.LINE_AA, shift)
+            # Here pixel i covers [i, i + 1); drawing puts pixel i's centre at i, hence -0.5.
+            opencv.fill_circle(frame, (x - 0.5, y - 0.5), r, bgr, smooth=True)
         if self._noise_sigma > 0:
             noise = self._rng.normal(0, self._noise_sigma, frame.shape).astype(np.float32)
             frame = np.clip(frame + noise, 0, 255).astype(np.uint8)

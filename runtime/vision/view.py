@@ -1,9 +1,9 @@
 """The camera view for the teach pendant: the newest frame with each colour's box and a crosshair."""
 from __future__ import annotations
 
-import cv2
 import numpy as np
 
+from . import opencv
 from .detector import Detector, annotate
 from .loops import LatestFrame
 
@@ -27,7 +27,7 @@ class CameraView:
         image = latest.image
         out = annotate(image, self.detector.detect(image), self.detector.table)
         h, w = out.shape[:2]
-        cv2.drawMarker(out, (w // 2, h // 2), (255, 255, 255), cv2.MARKER_CROSS, max(20, w // 16), 1)
+        opencv.draw_cross(out, (w // 2, h // 2), (255, 255, 255), max(20, w // 16), 1)
         return out
 
     def jpeg(self) -> bytes:
@@ -35,9 +35,8 @@ class CameraView:
         image = self.frame()
         if image is None:
             image = np.full((240, 320, 3), 60, np.uint8)
-            cv2.putText(image, "no camera frames", (40, 125), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (220, 220, 220), 2)
-        ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.quality])
-        return buf.tobytes() if ok else b""
+            opencv.draw_text(image, "no camera frames", (40, 125), 0.7, (220, 220, 220), 2)
+        return opencv.encode(image, ".jpg", jpeg_quality=self.quality) or b""
 
     def close(self) -> None:
         close = getattr(self._owner, "close", None)
