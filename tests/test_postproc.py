@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import shutil
 from pathlib import Path
 
@@ -100,15 +101,34 @@ def test_unholdable_orientation_and_model_mismatch_are_told_apart(tmp_path, kin)
     assert any(m.startswith("f:4: error:") and "robot model differs" in m for m in text), text
 
 
-def test_linear_path_through_the_table_is_reported_with_distance(tmp_path, kin):
+def _solve(kin, point, pitch) -> list[float]:
+    """Joints within the limits, with the arm above the table, for a tool point and pitch."""
+    found = [s.joints_deg for s in kin.ik(point, pitch, 0.0).valid
+             if kin.frame_points_batch(np.array([s.joints_deg]))[0][:, 2].min() > 0]
+    assert found, point
+    return [round(float(v), 4) for v in found[0]]
+
+
+def test_arc_through_the_table_is_reported_at_its_line_and_distance(tmp_path, kin):
+    """Start, via and end above the table, pointing down; the circle through them dips below z = 0."""
+    start, via, end = ((130.0, 0.0, 20.0), (124.2, 0.0, 8.0), (150.0, 0.0, 20.0))
+    a, v, b = (_solve(kin, p, 90.0) for p in (start, via, end))
+    src = program_file(tmp_path, f"r.MoveJ(None,{a},None)\nr.MoveC(None,{v},None,{b})\n")
+    result = convert.convert_file(src)
+    errors = [d for d in result.diagnostics() if d.severity == "error"]
+    assert len(errors) == 1, messages(result)
+    assert errors[0].line == 4 and "below the table plane" in errors[0].message and errors[0].message.startswith("the arc")
+    half_circle = math.pi * np.linalg.norm(np.subtract(end, start)) / 2
+    assert errors[0].at_mm is not None and 0 < errors[0].at_mm < 2 * half_circle
+
+
+def test_linear_path_leaving_the_joint_limits_is_reported_with_distance(tmp_path, kin):
     a, b = [-40.0, 60.0, 60.0, -30.0, 0.0], [40.0, 60.0, 60.0, -30.0, 0.0]
-    assert kin.fk(a)[2, 3] > 0 and kin.fk(b)[2, 3] > 0
     src = program_file(tmp_path, f"r.MoveJ(None,{a},None)\nr.MoveL(None,{b},None)\n")
     result = convert.convert_file(src)
-    found = [d for d in result.diagnostics() if d.line == 4 and d.severity == "error"]
+    found = [d for d in result.diagnostics() if d.line == 4 and "leaves the joint limits: joint3" in d.message]
     assert found, messages(result)
-    # the straight line between the two points dips closer to the base: reach, limits or table
-    assert found[0].at_mm is not None and 0 < found[0].at_mm < np.linalg.norm(kin.fk(a)[:3, 3] - kin.fk(b)[:3, 3])
+    assert 0 < found[0].at_mm < np.linalg.norm(kin.fk(a)[:3, 3] - kin.fk(b)[:3, 3])
 
 
 def test_linear_move_across_the_base_axis_is_a_singularity(tmp_path, kin):
@@ -118,8 +138,23 @@ def test_linear_move_across_the_base_axis_is_a_singularity(tmp_path, kin):
     assert pa[0] * pb[0] < 0  # the line from a to b crosses the base axis
     src = program_file(tmp_path, f"r.MoveJ(None,{a},None)\nr.MoveL(None,{b},None)\n")
     text = messages(convert.convert_file(src))
-    assert any(m.startswith("f:4: error:") and ("base axis" in m or "jumps" in m or "branch" in m)
-               for m in text), text
+    assert any(m.startswith("f:4: error: the line passes the base axis (singularity") for m in text), text
+
+
+def test_linear_move_forcing_an_ik_branch_jump_is_detected(tmp_path, kin):
+    """A line 2.2 mm beside the base axis: never inside the singular 2 mm, but the base turns 24 deg
+    between two samples 1 mm apart, more than the planner's limit between samples."""
+    from runtime.motion.planner import MAX_STEP_DEG
+
+    a, b = _solve(kin, (2.2, -30.0, 240.0), -20.0), _solve(kin, (2.2, 30.0, 240.0), -20.0)
+    src = program_file(tmp_path, f"r.MoveJ(None,{a},None)\nr.MoveL(None,{b},None)\n")
+    result = convert.convert_file(src)
+    errors = [d for d in result.diagnostics() if d.severity == "error"]
+    assert len(errors) == 1, messages(result)
+    jump = re.match(r"the line jumps ([\d.]+) deg between IK branches", errors[0].message)
+    assert errors[0].line == 4 and jump, messages(result)
+    assert float(jump.group(1)) > MAX_STEP_DEG
+    assert 25 < errors[0].at_mm < 35  # beside the axis, half way along the 60 mm line
 
 
 def test_joint_move_below_the_table(tmp_path, kin):
