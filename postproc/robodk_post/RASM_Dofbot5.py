@@ -19,6 +19,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 
 
 def _pose_text(pose):
@@ -50,6 +51,28 @@ def _conf_text(conf):
         return "[" + ",".join(repr(float(c)) for c in conf) + "]"
     except (TypeError, ValueError):
         return "None"
+
+
+def _write_atomic(path, text):
+    """Write a file whole or not at all: staged beside it, then renamed over it (this module runs in
+    RoboDK's own Python, without this project's packages, so it keeps its own copy of the few lines)."""
+    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)),
+                               prefix="." + os.path.basename(path) + ".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        umask = os.umask(0o022)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # as open() would make it, not mkstemp's private 0600
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
 
 
 def _value_text(value):
@@ -162,9 +185,12 @@ class RobotPost(object):
         base = os.path.join(folder, progname)
         recording, rasm, report = base + ".robodk.py", base + "." + self.PROG_EXT, base + ".report.json"
         self._call("ProgSave", _value_text(folder), _value_text(progname))
-        with open(recording, "w", encoding="utf-8") as fh:
-            fh.write("\n".join(self._lines) + "\n")
-        ok, messages = self._convert(recording, rasm, report)
+        try:
+            _write_atomic(recording, "\n".join(self._lines) + "\n")
+        except OSError as exc:
+            ok, messages = False, "cannot write %s: %s" % (recording, exc.strerror or exc)
+        else:
+            ok, messages = self._convert(recording, rasm, report)
         self.addlog(messages)
         if ok:
             self.PROG_FILES.append(rasm)

@@ -1,0 +1,122 @@
+"""`postproc INPUT --preview` as a user runs it: the viewer is served until Ctrl-C, then nothing is left.
+
+The command runs as a subprocess; the page is fetched over HTTP (and, where Chromium is installed, opened
+in it until the animation is loaded); SIGINT is what Ctrl-C sends.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT
+
+BIN = Path(sys.executable).parent
+SAMPLE = ROOT / "samples/robodk/pick_and_place.py"
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--disable-quic",
+        "--no-first-run", "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def port_open(port: int) -> bool:
+    with socket.socket() as s:
+        s.settimeout(0.5)
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+def descendants(pid: int) -> set[int]:
+    """Every live process below `pid` (children, their children, ...)."""
+    parents: dict[int, int] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if fields[0] != "Z":
+                parents[int(entry.name)] = int(fields[1])
+    found, frontier = set(), {pid}
+    while frontier:
+        frontier = {child for child, parent in parents.items() if parent in frontier} - found
+        found |= frontier
+    return found
+
+
+def alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def fetch(url: str) -> tuple[int, str]:
+    with urllib.request.urlopen(url, timeout=10) as response:
+        return response.status, response.read().decode("utf-8", "replace")
+
+
+def loaded_in_chromium(url: str, profile: Path) -> float:
+    """The duration of the animation the page loaded, seen by a real browser."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        context = p.chromium.launch_persistent_context(str(profile), executable_path=CHROMIUM, headless=True,
+                                                       args=ARGS, viewport={"width": 800, "height": 600})
+        try:
+            page = context.new_page()
+            errors: list[str] = []
+            page.on("pageerror", lambda exc: errors.append(str(exc)))
+            page.goto(url)
+            page.wait_for_function("window.viewer && viewer.animator && viewer.animator.duration > 0",
+                                   timeout=15000)
+            assert errors == [], errors
+            return float(page.evaluate("viewer.animator.duration"))
+        finally:
+            context.close()
+
+
+def test_postproc_preview_is_served_and_ctrl_c_leaves_nothing(tmp_path):
+    port = free_port()
+    out = tmp_path / "job.rasm"
+    proc = subprocess.Popen([str(BIN / "postproc"), str(SAMPLE), "-o", str(out), "--preview", "--port", str(port)],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith(f"preview: open http://127.0.0.1:{port}/static/"), line + proc.stderr.read()
+        url = line.split()[2]
+        status, page = fetch(url)
+        assert status == 200 and "<html" in page.lower()
+        assert out.read_text().count("MOVJ") > 0  # written before the viewer is served
+        below = descendants(proc.pid)
+        assert below, "the viewer server runs as a child process"
+        if os.path.exists(CHROMIUM):
+            assert loaded_in_chromium(url, tmp_path / "profile") > 1.0
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(15) == 0, proc.stderr.read()
+        err = proc.stderr.read()
+        assert "Traceback" not in err and f"postproc: wrote {out}" in err
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        proc.stdout.close()
+        proc.stderr.close()
+    deadline = time.monotonic() + 5
+    while any(alive(pid) for pid in below) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(alive(pid) for pid in below), "a process of the preview outlived it"
+    assert not port_open(port)
+    with socket.socket() as s:  # free to be bound again
+        s.bind(("127.0.0.1", port))
