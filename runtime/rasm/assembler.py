@@ -12,13 +12,14 @@ import difflib
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable, ClassVar
 
 from robot_description import RobotModel
 
 from ..errors import EXIT_USAGE, UserError
 from . import isa
 from .binary import Constant, DebugInfo, Program, encode, read_capped, round_f32
-from .isa import Cond, ConstKind, GripMode, IOMode, Kind, Op
+from .isa import Cond, ConstKind, IOMode, Kind, Op
 from .parser import Line, Operand, Statement, Word, parse
 
 
@@ -157,7 +158,7 @@ class _Assembler:
         if self.pending_labels or not self.code:
             return True
         last = self.code[-1]
-        return not (isa.SPECS[last.op].ends_flow or (last.op is Op.B and last.variant == Cond.AL))
+        return not isa.SPECS[last.op].form_of(last.variant).ends_flow
 
     def define_label(self, name: str, line: int, col: int, is_sub: bool = False) -> _Label | None:
         existing = self.labels.get(name)
@@ -287,10 +288,8 @@ class _Assembler:
         name = st.name.upper()
         if name in isa.SUGAR:
             self.sugar(ln.number, st, name)
-        elif name in isa.BRANCH_MNEMONICS:
-            self.branch(ln.number, st, isa.BRANCH_MNEMONICS[name])
-        elif name in Op.__members__:
-            self.instruction(ln.number, st, Op[name])
+        elif name in isa.MNEMONICS:
+            self.instruction(ln.number, st, *isa.MNEMONICS[name])
         else:
             self.error(ln.number, st.col, f"unknown instruction '{st.name}'")
 
@@ -301,101 +300,107 @@ class _Assembler:
             return None
         return operand.words[0]
 
-    def count(self, ln: int, st: Statement, low: int, high: int, usage: str) -> bool:
-        n = len(st.operands)
+    def count(self, ln: int, st: Statement, low: int, high: int, usage: str,
+              operands: tuple[Operand, ...] | None = None) -> bool:
+        operands = st.operands if operands is None else operands
+        n = len(operands)
         if low <= n <= high:
             return True
-        col = st.operands[high].col if n > high else st.col
+        col = operands[high].col if n > high else st.col
         self.error(ln, col, f"{st.name.upper()} takes {usage}")
         return False
 
-    def instruction(self, ln: int, st: Statement, op: Op) -> None:
-        ops = st.operands
-        p = _Pending(op, ln, st.col)
-        if op in (Op.HALT, Op.RET):
-            if not self.count(ln, st, 0, 0, "no operands"):
-                return
-        elif op in (Op.MOVJ, Op.MOVL):
-            if not self.count(ln, st, 1, 1, "one target"):
-                return
-            w = self.single(ln, ops[0], "target")
-            p.x = w and self.target(w, ln)
-        elif op is Op.MOVC:
-            if not self.count(ln, st, 2, 2, "two targets: via, end"):
-                return
-            wv, we = self.single(ln, ops[0], "target"), self.single(ln, ops[1], "target")
-            p.x, p.y = wv and self.target(wv, ln), we and self.target(we, ln)
-        elif op is Op.SPEED:
-            p.x = self.speed(ln, st)
-        elif op is Op.GRIP:
-            if not self.count(ln, st, 1, 1, "OPEN, CLOSE or an angle"):
-                return
-            w = self.single(ln, ops[0], "gripper setting")
-            if w is None:
-                return
-            mode = {"OPEN": GripMode.OPEN, "CLOSE": GripMode.CLOSE}.get(w.text.upper()) if w.kind == "name" else None
-            if mode is not None:
-                p.variant = mode
-            else:
-                p.y = self.value(w, ln)
-                g = self.model.gripper
-                if p.y and p.y[0] == "num" and not (g.min_deg <= p.y[1] <= g.max_deg):
-                    self.error(ln, w.col, f"gripper angle {w.text} outside {g.min_deg:g}..{g.max_deg:g} deg")
-        elif op is Op.WAIT:
-            if not self.count(ln, st, 1, 1, "one duration in milliseconds"):
-                return
-            w = self.single(ln, ops[0], "duration")
-            p.y = w and self.value(w, ln)
-        elif op is Op.MOV:
-            if not self.count(ln, st, 2, 2, "dest, value"):
-                return
-            wd, wa = self.single(ln, ops[0], "variable"), self.single(ln, ops[1], "value")
-            p.y = wa and self.value(wa, ln)  # read before the write: `MOV x, x` declares nothing new
-            p.x = wd and self.variable(wd, ln)
-        elif op in (Op.ADD, Op.SUB, Op.MUL):
-            if not self.count(ln, st, 2, 3, "dest, a, b (or dest, b for dest = dest op b)"):
-                return
-            words = [self.single(ln, o, "value") for o in ops]
-            if None in words:
-                return
-            if len(words) == 2:
-                words = [words[0], words[0], words[1]]
-            p.x = self.variable(words[0], ln)
-            p.y, p.z = self.value(words[1], ln), self.value(words[2], ln)
-        elif op is Op.CMP:
-            if not self.count(ln, st, 2, 2, "two values"):
-                return
-            wa, wb = self.single(ln, ops[0], "value"), self.single(ln, ops[1], "value")
-            p.y, p.z = wa and self.value(wa, ln), wb and self.value(wb, ln)
-        elif op is Op.CALL:
-            if not self.count(ln, st, 1, 1, "one label"):
-                return
-            w = self.single(ln, ops[0], "label")
-            p.x = w and self.label_ref(w, ln)
-        elif op is Op.IO:
-            if not self.io(ln, st, p):
-                return
-        elif op is Op.TRACK:
-            if not self.track(ln, st, p):
-                return
-        self.emit(p)
-
-    def branch(self, ln: int, st: Statement, cond: Cond) -> None:
-        if not self.count(ln, st, 1, 1, "one label"):
+    def instruction(self, ln: int, st: Statement, spec: isa.OpSpec, forms: tuple[isa.Form, ...]) -> None:
+        """Any opcode, as its ISA table entry says: pick the form, count the operands, read each by its role."""
+        chosen = self.form(ln, st, spec, forms)
+        if chosen is None:
             return
-        w = self.single(ln, st.operands[0], "label")
-        p = _Pending(Op.B, ln, st.col, variant=cond, x=w and self.label_ref(w, ln))
+        form, operands = chosen
+        specs = form.operands
+        slots = [i for i, o in enumerate(specs) for _ in range(o.count)]  # the spec each source operand fills
+        # A missing comma first: `MOVC a b` is better told so than that MOVC takes two targets.
+        singles = [self.single(ln, operand, specs[i].what) for operand, i in zip(operands, slots)]
+        high = len(slots)
+        low = sum(o.count for o in specs if not o.optional) - spec.accumulate
+        if not low <= len(operands) <= high:
+            if None not in singles:
+                self.count(ln, st, low, high, spec.usage, operands)
+            return
+        if spec.accumulate and len(operands) == high - 1:
+            singles.insert(1, singles[0])  # `ADD x, 1` means `ADD x, x, 1`
+        words: dict[int, list[Word | None]] = {}
+        for word, i in zip(singles, slots):
+            words.setdefault(i, []).append(word)
+        p = _Pending(spec.op, ln, st.col, variant=form.variant)
+        for i in sorted(words, key=lambda i: spec.reads_first and specs[i].role == isa.DEST):
+            if None in words[i]:  # reported: read the others, for their errors
+                continue
+            value = self.READERS[specs[i].role](self, ln, words[i], p, specs[i])
+            if specs[i].field != "variant":
+                setattr(p, specs[i].field, value)
         self.emit(p)
 
-    def speed(self, ln: int, st: Statement):
-        if not self.count(ln, st, 4, 4, "four values: joint deg/s, joint deg/s^2, linear mm/s, linear mm/s^2 "
-                                        "(* keeps one)"):
+    def form(self, ln: int, st: Statement, spec: isa.OpSpec, forms: tuple[isa.Form, ...]):
+        """The form the first word picks (GRIP OPEN, IO SET, TRACK FIND), else the plain one, and the
+        operands that follow the keyword; None after an error."""
+        keyed = {f.keyword: f for f in forms if f.keyword}
+        plain = next((f for f in forms if f.keyword is None), None)
+        first = st.operands[0].words if st.operands else ()
+        form = keyed.get(first[0].text.upper()) if first and first[0].kind == "name" else None
+        if form is None and plain is not None:
+            return plain, st.operands
+        if form is None or (len(first) == 1 and form.operands):  # no keyword, or nothing after it
+            self.error(ln, st.operands[0].col if st.operands else st.col, f"{st.name.upper()} takes {spec.usage}")
             return None
+        rest = (Operand(first[1:]),) if len(first) > 1 else ()
+        return form, rest + st.operands[1:]
+
+    # ------------------------------------------------------------ one reader per operand role
+    # Each takes (line, the operand's words, the instruction so far, its OperandSpec) and returns what
+    # pass 2 encodes into the operand's field.
+    def read_target(self, ln: int, words: list[Word], p: _Pending, o: isa.OperandSpec):
+        return self.target(words[0], ln)
+
+    def read_value(self, ln: int, words: list[Word], p: _Pending, o: isa.OperandSpec):
+        return self.value(words[0], ln)
+
+    def read_angle(self, ln: int, words: list[Word], p: _Pending, o: isa.OperandSpec):
+        value, g = self.value(words[0], ln), self.model.gripper
+        if value and value[0] == "num" and not (g.min_deg <= value[1] <= g.max_deg):
+            self.error(ln, words[0].col, f"gripper angle {words[0].text} outside {g.min_deg:g}..{g.max_deg:g} deg")
+        return value
+
+    def read_level(self, ln: int, words: list[Word], p: _Pending, o: isa.OperandSpec):
+        value = self.value(words[0], ln)
+        if value and value[0] == "num" and p.x is not None:
+            self.check_signal_value(ln, words[0], p.x, value[1], p.variant)
+        return value
+
+    def read_dest(self, ln: int, words: list[Word], p: _Pending, o: isa.OperandSpec):
+        return self.variable(words[0], ln)
+
+    def read_results(self, ln: int, words: list[Word], p: _Pending, o: isa.OperandSpec):
+        return self.track_group(words[0], ln)
+
+    def read_label(self, ln: int, words: list[Word], p: _Pending, o: isa.OperandSpec):
+        return self.label_ref(words[0], ln)
+
+    def read_output(self, ln: int, words: list[Word], p: _Pending, o: isa.OperandSpec):
+        return self.signal(ln, words[0], isa.OUTPUT_SIGNALS, "an output")
+
+    def read_input(self, ln: int, words: list[Word], p: _Pending, o: isa.OperandSpec):
+        return self.signal(ln, words[0], isa.INPUT_SIGNALS, "an input")
+
+    def read_colour(self, ln: int, words: list[Word], p: _Pending, o: isa.OperandSpec):
+        w = words[0]
+        if w.kind != "name" or w.text.lower() not in isa.COLORS:
+            self.error(ln, w.col, f"unknown colour '{w.text}' (choose {', '.join(isa.COLORS)})")
+            return
+        p.variant |= isa.COLORS.index(w.text.lower()) << o.shift
+
+    def read_speeds(self, ln: int, words: list[Word], p: _Pending, o: isa.OperandSpec):
         values = []
-        for operand in st.operands:
-            w = self.single(ln, operand, "speed")
-            if w is None:
-                return None
+        for w in words:
             if w.kind == "keep":
                 values.append(math.nan)
             elif w.kind == "number" and 0 < w.value <= FLOAT32_MAX and round_f32(w.value) > 0:
@@ -403,7 +408,11 @@ class _Assembler:
             else:
                 self.error(ln, w.col, f"a speed must be a positive number or *, found '{w.text}'")
                 return None
-        return _TargetRef(None, Constant(ConstKind.SPEED, (*values, 0.0)), ln, st.col, speed=True)
+        return _TargetRef(None, Constant(ConstKind.SPEED, (*values, 0.0)), ln, p.col, speed=True)
+
+    READERS: ClassVar[dict[str, Callable]] = {isa.TARGET: read_target, isa.SPEEDS: read_speeds, isa.VALUE: read_value, isa.ANGLE: read_angle,
+               isa.LEVEL: read_level, isa.DEST: read_dest, isa.RESULTS: read_results, isa.LABEL: read_label,
+               isa.OUTPUT: read_output, isa.INPUT: read_input, isa.COLOUR: read_colour}
 
     def signal(self, ln: int, word: Word, allowed: tuple[int, ...], what: str) -> int | None:
         if word.kind == "name" and word.text.upper() in isa.SIGNAL_NAMES:
@@ -418,64 +427,12 @@ class _Assembler:
             return None
         return number
 
-    def io(self, ln: int, st: Statement, p: _Pending) -> bool:
-        usage = "SET signal, value or WAIT input, value[, timeout_ms]"
-        if not st.operands or len(st.operands[0].words) != 2 or st.operands[0].words[0].kind != "name":
-            self.error(ln, st.operands[0].col if st.operands else st.col, f"IO takes {usage}")
-            return False
-        mode_word, sig_word = st.operands[0].words
-        mode = {"SET": IOMode.SET, "WAIT": IOMode.WAIT}.get(mode_word.text.upper())
-        if mode is None:
-            self.error(ln, mode_word.col, f"IO takes {usage}")
-            return False
-        p.variant = mode
-        high = 2 if mode is IOMode.SET else 3
-        if not self.count(ln, st, 2, high, usage):
-            return False
-        if mode is IOMode.SET:
-            p.x = self.signal(ln, sig_word, isa.OUTPUT_SIGNALS, "an output")
-        else:
-            p.x = self.signal(ln, sig_word, isa.INPUT_SIGNALS, "an input")
-        words = [self.single(ln, o, "value") for o in st.operands[1:]]
-        if None in words:
-            return False
-        p.y = self.value(words[0], ln)
-        if p.y and p.y[0] == "num" and p.x is not None:
-            self.check_signal_value(ln, words[0], p.x, p.y[1], mode)
-        if len(words) > 1:
-            p.z = self.value(words[1], ln)
-        return True
-
-    def check_signal_value(self, ln: int, word: Word, signal: int, value: float, mode: IOMode) -> None:
+    def check_signal_value(self, ln: int, word: Word, signal: int, value: float, mode: int) -> None:
         ok = value.is_integer() and (
-            value in (0, 1) if signal == isa.SIGNAL_NAMES["GRIPPER"] or mode is IOMode.WAIT else
+            value in (0, 1) if signal == isa.SIGNAL_NAMES["GRIPPER"] or mode == IOMode.WAIT else
             0 <= value <= 0xFFFFFF if signal == isa.SIGNAL_NAMES["LED"] else 0 <= value <= BUZZER_MAX_TENTHS)
         if not ok:
             self.error(ln, word.col, f"bad value {word.text} for signal {signal} (see the signal table)")
-
-    def track(self, ln: int, st: Statement, p: _Pending) -> bool:
-        usage = "FIND colour, var or FOLLOW colour, var, ms"
-        first = st.operands[0].words if st.operands else ()
-        if len(first) != 2 or any(w.kind != "name" for w in first):
-            self.error(ln, st.operands[0].col if st.operands else st.col, f"TRACK takes {usage}")
-            return False
-        mode, colour = first[0].text.upper(), first[1].text.lower()
-        if mode not in ("FIND", "FOLLOW"):
-            self.error(ln, first[0].col, f"TRACK takes {usage}")
-            return False
-        if colour not in isa.COLORS:
-            self.error(ln, first[1].col, f"unknown colour '{first[1].text}' (choose {', '.join(isa.COLORS)})")
-            return False
-        follow = mode == "FOLLOW"
-        if not self.count(ln, st, 3 if follow else 2, 3 if follow else 2, usage):
-            return False
-        p.variant = (isa.COLORS.index(colour) << 1) | (isa.TRACK_FOLLOW_BIT if follow else 0)
-        w = self.single(ln, st.operands[1], "variable")
-        p.x = w and self.track_group(w, ln)
-        if follow:
-            wd = self.single(ln, st.operands[2], "duration")
-            p.y = wd and self.value(wd, ln)
-        return True
 
     # ------------------------------------------------------------ sugar
     def sugar(self, ln: int, st: Statement, name: str) -> None:
@@ -685,7 +642,8 @@ def _pass2(asm: _Assembler) -> Program | None:
     # Speeds come after every target, so a stripped disassembly (which names every target) re-assembles
     # to the same pool: give target literals their indices first, in order of first use.
     for p in asm.code:
-        for ref in ((p.x, p.y) if p.op is Op.MOVC else (p.x,) if p.op in (Op.MOVJ, Op.MOVL) else ()):
+        for o in isa.SPECS[p.op].form_of(p.variant).operands:
+            ref = getattr(p, o.field) if o.role == isa.TARGET else None
             if isinstance(ref, _TargetRef) and ref.literal is not None and ref.literal.key() not in literal_index:
                 literal_index[ref.literal.key()] = len(constants)
                 constants.append(ref.literal)
@@ -741,18 +699,21 @@ def _pass2(asm: _Assembler) -> Program | None:
 
     code = []
     for p in asm.code:
-        x = p.x
-        ky, y = value_ref(p.y) if p.op not in (Op.MOVC,) else (Kind.NONE, 0)
-        kz, z = value_ref(p.z)
-        if p.op in (Op.MOVJ, Op.MOVL, Op.MOVC, Op.SPEED):
-            x = const_ref(p.x)
-            if p.op is Op.MOVC:
-                y = const_ref(p.y)
-        elif p.op in (Op.B, Op.CALL):
-            x = pc_ref(p.x, p)
-        if p.op is Op.TRACK and p.y is None:
-            ky, y = Kind.NONE, 0
-        code.append((int(p.op), isa.mode_byte(p.variant, ky, kz), x or 0, y, z))
+        fields, kinds = {"x": 0, "y": 0, "z": 0}, {"y": Kind.NONE, "z": Kind.NONE}
+        for o in isa.SPECS[p.op].form_of(p.variant).operands:
+            if o.field == "variant":  # already in p.variant
+                continue
+            ref = getattr(p, o.field)
+            if o.role in isa.VALUE_ROLES:
+                kinds[o.field], fields[o.field] = value_ref(ref)
+            elif o.role in (isa.TARGET, isa.SPEEDS):
+                fields[o.field] = const_ref(ref)
+            elif o.role == isa.LABEL:
+                fields[o.field] = pc_ref(ref, p)
+            else:
+                fields[o.field] = ref or 0
+        code.append((int(p.op), isa.mode_byte(p.variant, kinds["y"], kinds["z"]), fields["x"], fields["y"],
+                     fields["z"]))
 
     for name in set(asm.targets) & set(asm.vars):
         line, col = asm.var_sites[name]
@@ -777,30 +738,28 @@ def _limits(asm: _Assembler, n: int, k: int, m: int) -> None:
             asm.error(1, 1, f"too many {what}: {count}, the format holds {isa.MAX_U16 + 1}")
 
 
-def _successors(pc: int, record, n: int) -> list[int]:
-    op, mode, x = Op(record[0]), record[1], record[2]
-    variant = mode >> 4
-    if op in (Op.HALT, Op.RET):
-        return []
-    if op is Op.B:
-        return [x] if variant == Cond.AL else [x, pc + 1]
-    if op is Op.CALL:
-        return [x, pc + 1]
-    return [pc + 1]
+def _successors(pc: int, record) -> list[int]:
+    op, mode, x = record[:3]
+    form = isa.SPECS[Op(op)].form_of(mode >> 4)
+    jumps = [x for o in form.operands if o.role == isa.LABEL]  # every label operand is in x
+    return jumps + ([] if form.ends_flow else [pc + 1])
 
 
-_WRITES = (Op.MOV, Op.ADD, Op.SUB, Op.MUL)
+def _written(record) -> range:
+    """The variable slots an instruction writes."""
+    op, mode, x = record[:3]
+    for o in isa.SPECS[Op(op)].form_of(mode >> 4).operands:
+        if o.role == isa.DEST:
+            return range(x, x + 1)
+        if o.role == isa.RESULTS:
+            return range(x, x + len(isa.TRACK_FIELDS) + 1)
+    return range(0)
 
 
 def _unset_variables(asm: _Assembler, code) -> None:
     """Warn where a variable is read but nothing ever sets it: it is always 0, and most often a typo
     (GRIP CLSOE would close the gripper to 0 degrees)."""
-    written: set[int] = set()
-    for op, mode, x, _y, _z in code:
-        if op in _WRITES:
-            written.add(x)
-        elif op == Op.TRACK:
-            written.update(range(x, x + len(isa.TRACK_FIELDS) + 1))
+    written = {slot for record in code for slot in _written(record)}
     names = {slot: name for name, slot in asm.vars.items()}
     declared = {asm.vars[n] for n in asm.declared if n in asm.vars}
     warned: set[int] = set()
@@ -837,7 +796,7 @@ def _warnings(asm: _Assembler, code, used_targets: set[str]) -> None:
         if pc >= n or reached[pc]:
             continue
         reached[pc] = True
-        todo.extend(_successors(pc, code[pc], n))
+        todo.extend(_successors(pc, code[pc]))
     pc = 0
     while pc < n:
         if not reached[pc] and not asm.code[pc].implicit:

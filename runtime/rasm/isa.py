@@ -92,60 +92,138 @@ SIGNAL_NAMES = {"GRIPPER": 0, "LED": 1, "BUZZER": 2, **{f"IN{i}": 8 + i for i in
 OUTPUT_SIGNALS = (0, 1, 2)
 INPUT_SIGNALS = tuple(range(8, 16))
 
-# Operand roles, as written in source order. The field says where the operand is encoded.
+# Operand roles: what an operand is in the source, and so how each tool reads, encodes, checks and prints it.
 TARGET = "target"  # a named target or a J(...)/P(...) literal -> constant pool index
-VALUE = "value"  # a variable or a number -> Kind + slot/int/pool index
-DEST = "dest"  # a variable written by the instruction -> slot
-LABEL = "label"  # a label or @pc -> program counter
 SPEEDS = "speeds"  # four numbers or * -> constant pool index (SPEED kind)
-SIGNAL = "signal"  # a signal number or name -> x
+VALUE = "value"  # a variable or a number -> Kind in the mode + slot/int/pool index
+ANGLE = "angle"  # a value, in degrees within the gripper's range when it is a number
+LEVEL = "level"  # a value for a signal (IO), within the signal's range when it is a number
+DEST = "dest"  # a variable written by the instruction -> slot
+RESULTS = "results"  # TRACK's five consecutive variables (v, v.x, v.y, v.area, v.centred) -> first slot
+LABEL = "label"  # a label or @pc -> program counter
+OUTPUT = "output"  # an output signal's number or name -> x
+INPUT = "input"  # an input signal's number or name -> x
+COLOUR = "colour"  # red, green or blue -> the variant's high bits
+VALUE_ROLES = frozenset({VALUE, ANGLE, LEVEL})  # stored as a Kind (mode) plus the y or z field
+
+
+@dataclass(frozen=True)
+class OperandSpec:
+    role: str
+    field: str  # where it is encoded: "x", "y", "z" or "variant" (shifted left by `shift`)
+    what: str  # how messages name it: "expected one duration, ..."
+    count: int = 1  # source operands it takes (SPEED's four numbers are one constant)
+    optional: bool = False
+    shift: int = 0
+
+
+@dataclass(frozen=True)
+class Form:
+    """One way to write an opcode: its keyword (GRIP OPEN, IO SET, TRACK FIND) or its mnemonic (BEQ),
+    the variant it stores and its operands in source order. A keyword and the first operand share
+    the first source operand: `IO SET LED, 1`, `TRACK FIND red, obj`."""
+
+    keyword: str | None = None
+    variant: int = 0
+    operands: tuple[OperandSpec, ...] = ()
+    names: tuple[str, ...] = ()  # mnemonics, if not the opcode's name; the first is the one printed
+    ends_flow: bool = False  # no fall-through to the next instruction
 
 
 @dataclass(frozen=True)
 class OpSpec:
     op: Op
-    operands: tuple[tuple[str, str], ...]  # (role, field) in source order
-    optional: int  # how many trailing operands may be left out
+    forms: tuple[Form, ...]
+    usage: str  # "GRIP takes OPEN, CLOSE or an angle"
     summary: str
-    ends_flow: bool = False  # no fall-through to the next instruction
     is_motion: bool = False  # on_event fires after it
+    accumulate: bool = False  # two operands `dest, b` mean `dest, dest, b`
+    reads_first: bool = False  # the value is resolved before the destination: `MOV b, a` numbers a first
 
     @property
     def mnemonic(self) -> str:
         return self.op.name
 
+    @property
+    def operands(self) -> tuple[tuple[str, str], ...]:
+        """(role, field) of the first form's operands, in source order."""
+        return tuple((o.role, o.field) for o in self.forms[0].operands)
 
-def _spec(op, operands=(), optional=0, summary="", **kw) -> OpSpec:
-    return OpSpec(op, tuple(operands), optional, summary, **kw)
+    def form_of(self, variant: int) -> Form | None:
+        """The form a record's variant stands for (the bits an operand such as TRACK's colour holds aside)."""
+        for form in self.forms:
+            shifts = [o.shift for o in form.operands if o.field == "variant"]
+            if (variant & ((1 << min(shifts)) - 1) if shifts else variant) == form.variant:
+                return form
+        return None
 
 
-# Operand lists for ops with variants (GRIP, IO, TRACK) are completed by the assembler's keyword handling.
+def _arg(role: str, field: str, what: str, **kw) -> OperandSpec:
+    return OperandSpec(role, field, what, **kw)
+
+
+_TARGET_X = _arg(TARGET, "x", "target")
+_DEST_X = _arg(DEST, "x", "variable")
+_LABEL_X = _arg(LABEL, "x", "label")
+_COLOUR = _arg(COLOUR, "variant", "colour", shift=1)  # bit 0 is FIND/FOLLOW
+_ARITH = (_DEST_X, _arg(VALUE, "y", "value"), _arg(VALUE, "z", "value"))
+_ARITH_USAGE = "dest, a, b (or dest, b for dest = dest op b)"
+
 SPECS: dict[Op, OpSpec] = {s.op: s for s in (
-    _spec(Op.HALT, summary="end the program", ends_flow=True),
-    _spec(Op.MOVJ, [(TARGET, "x")], summary="joint move to a target", is_motion=True),
-    _spec(Op.MOVL, [(TARGET, "x")], summary="straight-line move of the tool to a target", is_motion=True),
-    _spec(Op.MOVC, [(TARGET, "x"), (TARGET, "y")], summary="circular move through a via point to an end point",
-          is_motion=True),
-    _spec(Op.SPEED, [(SPEEDS, "x")], summary="set joint speed, joint acceleration, linear speed, linear acceleration"),
-    _spec(Op.GRIP, [(VALUE, "y")], summary="gripper: OPEN, CLOSE or an angle in degrees", is_motion=True),
-    _spec(Op.WAIT, [(VALUE, "y")], summary="wait milliseconds; 0 or less waits for the operator"),
-    _spec(Op.MOV, [(DEST, "x"), (VALUE, "y")], summary="dest = a"),
-    _spec(Op.ADD, [(DEST, "x"), (VALUE, "y"), (VALUE, "z")], summary="dest = a + b"),
-    _spec(Op.SUB, [(DEST, "x"), (VALUE, "y"), (VALUE, "z")], summary="dest = a - b"),
-    _spec(Op.MUL, [(DEST, "x"), (VALUE, "y"), (VALUE, "z")], summary="dest = a * b"),
-    _spec(Op.CMP, [(VALUE, "y"), (VALUE, "z")], summary="compare a with b for the next B<cond>"),
-    _spec(Op.B, [(LABEL, "x")], summary="branch if the condition holds (B = BAL: always)"),
-    _spec(Op.CALL, [(LABEL, "x")], summary="call a subprogram; RET comes back"),
-    _spec(Op.RET, summary="return from a subprogram", ends_flow=True),
-    _spec(Op.IO, [(SIGNAL, "x"), (VALUE, "y"), (VALUE, "z")], optional=1,
-          summary="IO SET signal, value | IO WAIT input, value[, timeout_ms]"),
-    _spec(Op.TRACK, [(DEST, "x"), (VALUE, "y")], optional=1,
-          summary="TRACK FIND colour, var | TRACK FOLLOW colour, var, ms"),
+    OpSpec(Op.HALT, (Form(ends_flow=True),), "no operands", "end the program"),
+    OpSpec(Op.MOVJ, (Form(operands=(_TARGET_X,)),), "one target", "joint move to a target", is_motion=True),
+    OpSpec(Op.MOVL, (Form(operands=(_TARGET_X,)),), "one target", "straight-line move of the tool to a target",
+           is_motion=True),
+    OpSpec(Op.MOVC, (Form(operands=(_TARGET_X, _arg(TARGET, "y", "target"))),), "two targets: via, end",
+           "circular move through a via point to an end point", is_motion=True),
+    OpSpec(Op.SPEED, (Form(operands=(_arg(SPEEDS, "x", "speed", count=4),)),),
+           "four values: joint deg/s, joint deg/s^2, linear mm/s, linear mm/s^2 (* keeps one)",
+           "set joint speed, joint acceleration, linear speed, linear acceleration"),
+    OpSpec(Op.GRIP, (Form("OPEN", GripMode.OPEN), Form("CLOSE", GripMode.CLOSE),
+                     Form(None, GripMode.VALUE, (_arg(ANGLE, "y", "gripper setting"),))),
+           "OPEN, CLOSE or an angle", "gripper: OPEN, CLOSE or an angle in degrees", is_motion=True),
+    OpSpec(Op.WAIT, (Form(operands=(_arg(VALUE, "y", "duration"),)),), "one duration in milliseconds",
+           "wait milliseconds; 0 or less waits for the operator"),
+    OpSpec(Op.MOV, (Form(operands=_ARITH[:2]),), "dest, value", "dest = a", reads_first=True),
+    OpSpec(Op.ADD, (Form(operands=_ARITH),), _ARITH_USAGE, "dest = a + b", accumulate=True),
+    OpSpec(Op.SUB, (Form(operands=_ARITH),), _ARITH_USAGE, "dest = a - b", accumulate=True),
+    OpSpec(Op.MUL, (Form(operands=_ARITH),), _ARITH_USAGE, "dest = a * b", accumulate=True),
+    OpSpec(Op.CMP, (Form(operands=_ARITH[1:]),), "two values", "compare a with b for the next B<cond>"),
+    OpSpec(Op.B, tuple(Form(variant=c, operands=(_LABEL_X,), names=("B", "BAL") if c is Cond.AL else ("B" + c.name,),
+                            ends_flow=c is Cond.AL) for c in Cond),
+           "one label", "branch if the condition holds (B = BAL: always)"),
+    OpSpec(Op.CALL, (Form(operands=(_LABEL_X,)),), "one label", "call a subprogram; RET comes back"),
+    OpSpec(Op.RET, (Form(ends_flow=True),), "no operands", "return from a subprogram"),
+    OpSpec(Op.IO, (Form("SET", IOMode.SET, (_arg(OUTPUT, "x", "signal"), _arg(LEVEL, "y", "value"))),
+                   Form("WAIT", IOMode.WAIT, (_arg(INPUT, "x", "signal"), _arg(LEVEL, "y", "value"),
+                                              _arg(VALUE, "z", "value", optional=True)))),
+           "SET signal, value or WAIT input, value[, timeout_ms]",
+           "IO SET signal, value | IO WAIT input, value[, timeout_ms]"),
+    OpSpec(Op.TRACK, (Form("FIND", 0, (_COLOUR, _arg(RESULTS, "x", "variable"))),
+                      Form("FOLLOW", TRACK_FOLLOW_BIT, (_COLOUR, _arg(RESULTS, "x", "variable"),
+                                                        _arg(VALUE, "y", "duration")))),
+           "FIND colour, var or FOLLOW colour, var, ms", "TRACK FIND colour, var | TRACK FOLLOW colour, var, ms"),
 )}
 assert len(SPECS) == 17 and all(op in SPECS for op in Op)
 
-# Mnemonics as written: every opcode name, plus B<cond> spelled as ARM does.
-BRANCH_MNEMONICS = {"B": Cond.AL, **{"B" + c.name: c for c in Cond}}
+# Every mnemonic as written -> its opcode and the forms it may take (BEQ: B's EQ form; GRIP: all three).
+def _mnemonics() -> dict[str, tuple[OpSpec, tuple[Form, ...]]]:
+    table: dict[str, tuple[OpSpec, tuple[Form, ...]]] = {}
+    for spec in SPECS.values():
+        for form in spec.forms:
+            for name in form.names or (spec.mnemonic,):
+                table[name] = (spec, table.get(name, (spec, ()))[1] + (form,))
+    return table
+
+
+MNEMONICS = _mnemonics()
+BRANCH_MNEMONICS = {name: Cond(forms[0].variant) for name, (spec, forms) in MNEMONICS.items() if spec.op is Op.B}
+
+
+def mnemonic_of(op: Op, form: Form) -> str:
+    return form.names[0] if form.names else op.name
+
+
 # Structured sugar the assembler lowers to CMP/B (and MOV/SUB for counted loops).
 SUGAR = ("IF", "ELSE", "ENDIF", "LOOP", "ENDLOOP")
 # Comparison operators of IF, and the condition that skips the IF body (the inverse).
@@ -153,8 +231,10 @@ COMPARISONS = {"==": Cond.EQ, "!=": Cond.NE, "<": Cond.LT, "<=": Cond.LE, ">": C
 INVERSE = {Cond.EQ: Cond.NE, Cond.NE: Cond.EQ, Cond.LT: Cond.GE, Cond.GE: Cond.LT,
            Cond.GT: Cond.LE, Cond.LE: Cond.GT}
 DIRECTIVES = (".target", ".var", ".sub", ".endsub", ".line", ".nodebug", ".source")
-# Operand positions never hold a mnemonic, so only GRIP's keywords cannot name a variable or target.
-RESERVED = frozenset({"OPEN", "CLOSE"})
+# A keyword of an opcode that also takes a plain operand in its place (GRIP OPEN / GRIP angle) cannot
+# name a variable or target; the keywords of IO and TRACK stand where no name may, so they stay free.
+RESERVED = frozenset(f.keyword for s in SPECS.values() if any(f.keyword is None for f in s.forms)
+                     for f in s.forms if f.keyword)
 
 INT16_MIN, INT16_MAX = -32768, 32767
 CALL_DEPTH_LIMIT = 64
