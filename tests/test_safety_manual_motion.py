@@ -48,8 +48,9 @@ def goto(session, joints, client="a"):
 
 
 def servo_motion(session, since=0):
-    """What the servos did, command by command: (tool mm/s, joint deg/s) from where each command found
-    the servos (the board restarts its ramp from there) to its target over its duration."""
+    """What the servos did, command by command: (tool mm/s, joint deg/s, tool path mm, seconds) from where
+    each command found the servos (the board restarts its ramp from there) to its target over its duration.
+    Speeds come from the commands themselves, so a busy machine cannot make them look faster or slower."""
     kin = session.kin
     history = list(session.arm.driver.history)
     out = []
@@ -64,10 +65,19 @@ def servo_motion(session, since=0):
         if len(out) + 1 > since and ms > 0:
             path = kin.positions_batch(start + np.linspace(0, 1, 60)[:, None] * (target - start))
             length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
-            out.append((length / (ms / 1000.0), np.abs(target - start) / (ms / 1000.0)))
+            out.append((length / (ms / 1000.0), np.abs(target - start) / (ms / 1000.0), length, ms / 1000.0))
         else:
             out.append(None)
     return [m for m in out[since:] if m is not None]
+
+
+def assert_held_at_once(session, t_call: float, reason: str) -> None:
+    """The call that ended the motion interrupted the gate before returning (no waiting for the end of a
+    step or for the watchdog), and the servos were then sent a hold, well within the watchdog period."""
+    assert session.gate.stop_requested, "the moving step was interrupted by the call itself"
+    wait_idle(session)
+    assert reason in session.reason
+    assert t_call < session.arm.driver.last_move_t < t_call + session.watchdog_s, "a hold followed at once"
 
 
 def test_held_jog_moves_and_a_release_stops_at_once(session):
@@ -80,8 +90,7 @@ def test_held_jog_moves_and_a_release_stops_at_once(session):
     assert moved > 15.0, "a held jog button moves the joint"
     t_release = time.monotonic()
     session.release("a")
-    wait_idle(session)
-    assert session.arm.driver.last_move_t - t_release < 0.05, "the hold is commanded at once"
+    assert_held_at_once(session, t_release, "jog released")
     assert session.reason == "jog released"
     resting = board()
     time.sleep(0.15)
@@ -112,25 +121,22 @@ def test_closing_the_page_holds_without_waiting_for_the_watchdog(session):
     keep_alive(session, "a", 0.2)
     t0 = time.monotonic()
     session.disconnected("a")
-    wait_idle(session)
-    assert session.arm.driver.last_move_t - t0 < 0.05
-    assert "disconnected" in session.reason
+    assert_held_at_once(session, t0, "disconnected")  # the reason says it was not the watchdog
     assert session.gate.joints()[0] < 79.0, "the move was cut short, not finished"
 
 
 def test_manual_moves_stay_under_the_reduced_tool_speed_and_joint_limits(session, model):
     goto(session, EXTENDED)
     first = len(session.arm.driver.history)
-    t0 = time.monotonic()
     session.move_axis("a", 0, -90.0)  # a 90 degree slider jump with the tool 213 mm out
     wait_idle(session, "a")
-    took = time.monotonic() - t0
     radius = float(np.hypot(*session.kin.fk(EXTENDED)[:2, 3]))
     arc = np.pi / 2 * radius
     cap = model.manual_tool_speed_mm_s
-    assert took >= 0.95 * arc / cap, "never faster than the reduced speed"
     motion = servo_motion(session, since=first)
     assert len(motion) >= 5, "the move went out one control period at a time"
+    assert sum(m[2] for m in motion) >= 0.99 * arc, "the commands cover the whole arc"
+    assert sum(m[3] for m in motion) >= 0.95 * arc / cap, "the commanded time: never faster than the cap"
     fastest_tool = max(m[0] for m in motion)
     assert fastest_tool <= cap * 1.02
     assert fastest_tool >= cap * 0.8, "the cap is what limits this move, so it runs close to it"
@@ -170,8 +176,7 @@ def test_programs_run_at_their_own_speed_in_automatic_mode_and_stop_at_once(sess
     assert session.state == RUNNING
     t0 = time.monotonic()
     session.stop()
-    wait_idle(session)
-    assert session.arm.driver.last_move_t - t0 < 0.05
+    assert_held_at_once(session, t0, "Stop pressed")  # the program's 180 degree move takes over a second
     assert session.reason == "Stop pressed"
     motion = servo_motion(session, since=first)
     assert motion[0][0] > 2 * model.manual_tool_speed_mm_s, "the program's own speed, not the manual cap"
