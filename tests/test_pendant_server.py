@@ -1,5 +1,5 @@
-"""`armctl pendant` as a served process: SIGTERM and SIGINT end it cleanly, and off the loopback address
-it prints the token every request then needs."""
+"""The pendant's server: `armctl pendant` ends cleanly on SIGTERM and SIGINT, and off the loopback address
+prints the token every request then needs; `server.start` serves from a thread until stopped."""
 from __future__ import annotations
 
 import json
@@ -87,3 +87,21 @@ def test_off_the_loopback_address_the_printed_token_is_required(tmp_path):
         proc.terminate()
         proc.communicate(timeout=20)
     assert proc.returncode == 0
+
+
+def test_a_background_server_answers_until_stopped_and_gives_the_port_back():
+    from runtime.pendant.server import listen, start
+
+    async def app(scope, receive, send):
+        await send({"type": "http.response.start", "status": 200,
+                    "headers": [(b"content-type", b"application/json")]})
+        await send({"type": "http.response.body", "body": b"{}"})
+
+    server = start(app, listen("127.0.0.1", 0))
+    try:
+        assert server.started and _get(f"http://127.0.0.1:{server.port}/") == 200
+    finally:
+        server.stop()
+        server.join()
+    assert not server.running(0)
+    listen("127.0.0.1", server.port).close()  # free again
