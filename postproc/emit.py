@@ -1,8 +1,10 @@
 """Program + Validation -> readable RASM (docs/rasm.md).
 
 Every target is written as the arm's joints, `J(...)`, exactly as validated, so the robot visits
-the joints the program was checked with. Each instruction's comment carries its line in the source
-file and the target's name. Subprograms become `.sub NAME` ... `.endsub` blocks after the main code.
+the joints the program was checked with. A target the source names (RoboDK's target names, a target
+list's `name`) becomes a named constant, `.target NAME J(...)`, listed before the code and used by name;
+the others are written in place. Each instruction's comment carries its line in the source file and the
+target's name. Subprograms become `.sub NAME` ... `.endsub` blocks after the main code.
 Calls that RASM cannot express (frames, tools, blending, messages) become comments.
 """
 from __future__ import annotations
@@ -32,22 +34,70 @@ def joints(q) -> str:
     return "J(" + ", ".join(number(v) for v in q) + ")"
 
 
+def identifier(text: str, prefix: str, used: set[str]) -> str:
+    """A RASM name for `text` (letters, digits, _; not a reserved word) that is not in `used`; added to it."""
+    base = re.sub(r"[^A-Za-z0-9_]", "_", text)[:64] or prefix  # a binary holds names of 255 bytes
+    if not base[0].isalpha():
+        base = prefix + "_" + base
+    if base.upper() in RESERVED:
+        base += "_"
+    name, k = base, 2
+    while name in used:
+        name, k = f"{base}_{k}", k + 1
+    used.add(name)
+    return name
+
+
 def label_names(program: Program) -> dict[str, str]:
-    """RoboDK program names -> unique RASM labels (letters, digits, _; not a reserved word)."""
+    """RoboDK program names -> unique RASM labels."""
     out: dict[str, str] = {}
     used: set[str] = set()
     for sub in program.subprograms:
-        base = re.sub(r"[^A-Za-z0-9_]", "_", sub.name)[:64] or "prog"  # a binary holds names of 255 bytes
-        if not (base[0].isalpha()):
-            base = "p_" + base
-        if base.upper() in RESERVED:
-            base += "_"
-        name, k = base, 2
-        while name in used:
-            name, k = f"{base}_{k}", k + 1
-        used.add(name)
+        name = identifier(sub.name, "p", used)
         out.setdefault(sub.name, name)
     return out
+
+
+class TargetNames:
+    """The named constants of the output: one `.target` per source name and joints (a name given to
+    other joints later gets a suffix, `home_2`), in the order the code first uses them."""
+
+    def __init__(self, program: Program, validation: Validation, labels: dict[str, str]):
+        self.by_target: dict[int, str] = {}  # id(Target) -> RASM name
+        self.definitions: list[tuple[str, str, int, str]] = []  # (RASM name, J(...), first line, source name)
+        used = set(labels.values())
+        seen: dict[tuple[str, str], str] = {}
+        for sub in _in_output_order(program):
+            for ins in sub.instructions:
+                if not isinstance(ins, Move):
+                    continue
+                for target in (ins.via, ins.target):
+                    q = validation.joints.get(id(target)) if target is not None else None
+                    if q is None or not (target.name or "").strip():
+                        continue
+                    text = joints(q)
+                    key = (target.name, text)
+                    if key not in seen:
+                        seen[key] = identifier(target.name.strip(), "t", used)
+                        self.definitions.append((seen[key], text, ins.line, _one_line(target.name)))
+                    self.by_target[id(target)] = seen[key]
+
+    def ref(self, target, q) -> str:
+        """How a move writes its target: by name, or in place."""
+        return self.by_target.get(id(target)) or joints(q)
+
+    def lines(self) -> list[str]:
+        codes = [f".target {name} {text}" for name, text, _, _ in self.definitions]
+        width = min(max(CODE_WIDTH, *(len(c) + 1 for c in codes)), 2 * CODE_WIDTH)
+        return [code + " " * max(1, width - len(code)) + f"; {line} {source_name}"
+                for code, (_, _, line, source_name) in zip(codes, self.definitions)]
+
+
+def _in_output_order(program: Program):
+    main = program.main_program
+    if main is not None:
+        yield main
+    yield from (sub for sub in program.subprograms if sub is not main)
 
 
 def emit(program: Program, validation: Validation, source_name: str, allow_invalid: bool = False) -> str:
@@ -65,15 +115,20 @@ def emit(program: Program, validation: Validation, source_name: str, allow_inval
     for d in _file_diagnostics(program):
         if d.severity in (ERROR, WARNING):
             out.append(f"; {d.severity.upper() if d.severity == ERROR else 'warning'}: line {d.line}: {d.message}")
+    targets = TargetNames(program, validation, labels)
+    if targets.definitions:
+        out.append("")
+        out.append("; targets named in the source")
+        out.extend(targets.lines())
     if main is not None:
         out.append("")
-        _body(out, main, validation, labels)
+        _body(out, main, validation, labels, targets)
     for sub in program.subprograms:
         if sub is main:
             continue
         out.append("")
         out.append(f".sub {labels[sub.name]}" + _pad(f".sub {labels[sub.name]}") + f"; {sub.name} (line {sub.line})")
-        _body(out, sub, validation, labels)
+        _body(out, sub, validation, labels, targets)
         out.append(".endsub")
     return "\n".join(out) + "\n"
 
@@ -88,13 +143,13 @@ def _pad(code: str) -> str:
     return " " * max(1, CODE_WIDTH - len(code))
 
 
-def _body(out: list[str], sub, v: Validation, labels: dict[str, str]) -> None:
+def _body(out: list[str], sub, v: Validation, labels: dict[str, str], targets: TargetNames) -> None:
     for ins in sub.instructions:
         for d in v.of(ins):
             if d.severity == ERROR:
                 along = f" (at {d.at_mm:.1f} mm)" if d.at_mm is not None else ""
                 out.append(f"    ; ERROR: {d.message}{along}")
-        code, note = _instruction(ins, v, labels)
+        code, note = _instruction(ins, v, labels, targets)
         comment = f"; {ins.line} {ins.call}" + (f" {note}" if note else "")
         if code is None:
             out.append(f"    {comment}")
@@ -103,7 +158,7 @@ def _body(out: list[str], sub, v: Validation, labels: dict[str, str]) -> None:
             out.append(line + _pad(line) + comment)
 
 
-def _instruction(ins, v: Validation, labels) -> tuple[str | None, str]:
+def _instruction(ins, v: Validation, labels, targets: TargetNames) -> tuple[str | None, str]:
     """(RASM code or None, what the comment adds)."""
     if isinstance(ins, Move):
         end = v.joints.get(id(ins.target))
@@ -111,11 +166,12 @@ def _instruction(ins, v: Validation, labels) -> tuple[str | None, str]:
         if end is None or (ins.via is not None and v.joints.get(id(ins.via)) is None):
             return None, f"{name} (not converted: the target could not be solved)".strip()
         if ins.kind == "J":
-            return f"MOVJ {joints(end)}", name
+            return f"MOVJ {targets.ref(ins.target, end)}", name
         if ins.kind == "L":
-            return f"MOVL {joints(end)}", name
-        via_name = ins.via.name or "via"
-        return f"MOVC {joints(v.joints[id(ins.via)])}, {joints(end)}", f"{via_name} -> {name or 'end'}"
+            return f"MOVL {targets.ref(ins.target, end)}", name
+        via_name = _one_line(ins.via.name or "via")
+        return (f"MOVC {targets.ref(ins.via, v.joints[id(ins.via)])}, {targets.ref(ins.target, end)}",
+                f"{via_name} -> {name or 'end'}")
     if isinstance(ins, SetSpeed):
         slots = ["*"] * 4
         slots[SPEED_SLOTS.index(ins.quantity)] = number(ins.value)

@@ -118,5 +118,7 @@ def test_postproc_preview_is_served_and_ctrl_c_leaves_nothing(tmp_path):
         time.sleep(0.05)
     assert not any(alive(pid) for pid in below), "a process of the preview outlived it"
     assert not port_open(port)
-    with socket.socket() as s:  # free to be bound again
+    with socket.socket() as s:  # free for a new server (closed connections may linger in TIME_WAIT)
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         s.bind(("127.0.0.1", port))
+        s.listen()
