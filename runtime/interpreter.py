@@ -326,15 +326,10 @@ def _branch(it, pc, variant, x, y, z):
     cond = Cond(variant)
     if cond is Cond.AL:
         return lambda: target
-    tests = {
-        Cond.EQ: lambda: target if it.flag == 0 else nxt,
-        Cond.NE: lambda: target if it.flag != 0 else nxt,
-        Cond.LT: lambda: target if it.flag < 0 else nxt,
-        Cond.LE: lambda: target if it.flag <= 0 else nxt,
-        Cond.GT: lambda: target if it.flag > 0 else nxt,
-        Cond.GE: lambda: target if it.flag >= 0 else nxt,
-    }
-    return tests[cond]
+    # The ISA's test, decided here for each flag CMP can leave (-1, 0, 1): the run is one tuple lookup.
+    # Indexed by the flag itself, so -1 is the last entry.
+    where = tuple(target if isa.CONDITION_TESTS[cond](flag) else nxt for flag in (0, 1, -1))
+    return lambda: where[it.flag]
 
 
 def _call(it, pc, variant, x, y, z):

@@ -32,7 +32,7 @@ from robot_description import RobotModel
 
 from ..errors import EXIT_USAGE, UserError
 from . import isa
-from .isa import Cond, ConstKind, GripMode, IOMode, Kind, Op
+from .isa import ConstKind, Kind
 
 HEADER = struct.Struct("<4sHH8sIIIIII")
 HEADER_SIZE = HEADER.size  # 40
@@ -263,8 +263,7 @@ def _decode_debug(data: bytes, n: int, v: int, k: int, wide: bool) -> DebugInfo:
 
 def _verify(p: LoadedProgram, model: RobotModel) -> None:
     """Every operand in range and of the right kind, every constant sane: nothing the interpreter must re-check."""
-    n, v = len(p.code), p.var_count
-    if n == 0:
+    if not p.code:
         raise _Bad("corrupt: the program has no instructions")
     for i, c in enumerate(p.constants):
         values = c.values
@@ -278,86 +277,85 @@ def _verify(p: LoadedProgram, model: RobotModel) -> None:
     if not all(math.isfinite(x) for x in p.numbers):
         raise _Bad("corrupt: a number is not finite")
     for pc, (op, mode, x, y, z) in enumerate(p.code):
-        problem = _check_record(p, op, mode, x, y, z, n, v)
+        problem = _check_record(p, op, mode, x, y, z)
         if problem:
             raise _Bad(f"corrupt: instruction {pc}: {problem}")
 
 
-def _check_value(p: Program, kind: Kind, value: int) -> str | None:
+def _check_record(p: Program, op: int, mode: int, x: int, y: int, z: int) -> str | None:
+    """The record's operands, each checked by its role as the ISA table lists them for the record's form."""
+    spec = isa.SPECS.get(op)
+    if spec is None:
+        return f"unknown opcode {op}"
+    variant, ky, kz = isa.split_mode(mode)
+    form = spec.form_of(variant)
+    if form is None:
+        return f"{spec.mnemonic} has a variant" if len(spec.forms) == 1 else f"bad {spec.mnemonic} variant {variant}"
+    fields = {"x": x, "y": y, "z": z, "variant": variant}
+    kinds = {"x": Kind.NONE, "y": ky, "z": kz, "variant": Kind.NONE}
+    for o in form.operands:
+        if o.role not in isa.VALUE_ROLES and kinds[o.field] is not Kind.NONE:
+            return "unused operand set"  # a mode kind on a field that holds no value
+        where = f"{spec.mnemonic} {form.keyword}" if form.keyword else spec.mnemonic
+        problem = _CHECKS[o.role](p, o, fields[o.field], kinds[o.field], where)
+        if problem:
+            return problem
+    used = {o.field for o in form.operands}
+    if any((fields[f] or kinds[f] is not Kind.NONE) for f in ("x", "y", "z") if f not in used):
+        return "unused operand set"
+    return None
+
+
+# One check per operand role: (program, operand spec, field value, its Kind, "IO SET") -> a problem or None.
+def _check_value(p: Program, o: isa.OperandSpec, value: int, kind: Kind, where: str) -> str | None:
+    if kind is Kind.NONE:
+        return "a value operand is missing" if not o.optional else "unused operand set" if value else None
     if kind is Kind.VAR and value >= p.var_count:
         return f"variable {value} beyond {p.var_count}"
     if kind is Kind.NUM and value >= len(p.numbers):
         return f"number {value} beyond {len(p.numbers)}"
-    if kind is Kind.NONE and value:
-        return "operand set but marked empty"
     return None
 
 
-def _check_record(p: Program, op, mode, x, y, z, n, v) -> str | None:
-    if op not in Op._value2member_map_:
-        return f"unknown opcode {op}"
-    op = Op(op)
-    variant, ky, kz = isa.split_mode(mode)
-    wants_y = wants_z = False
-    x_used = True
-    if op in (Op.HALT, Op.RET):
-        x_used = False
-    elif op in (Op.MOVJ, Op.MOVL, Op.MOVC):
-        for idx in ((x, y) if op is Op.MOVC else (x,)):
-            if idx >= len(p.constants) or p.constants[idx].kind not in (ConstKind.JOINTS, ConstKind.POSE):
-                return f"{op.name} target {idx} is not a target"
-        if op is Op.MOVC:
-            if ky is not Kind.NONE or kz is not Kind.NONE or variant or z:
-                return "bad MOVC fields"
-            return None
-    elif op is Op.SPEED:
-        if x >= len(p.constants) or p.constants[x].kind is not ConstKind.SPEED:
-            return "SPEED operand is not a speed constant"
-    elif op is Op.GRIP:
-        if variant not in GripMode._value2member_map_:
-            return f"bad GRIP mode {variant}"
-        wants_y, x_used = variant == GripMode.VALUE, False
-    elif op is Op.WAIT:
-        wants_y, x_used = True, False
-    elif op in (Op.MOV, Op.ADD, Op.SUB, Op.MUL):
-        if x >= v:
-            return f"variable {x} beyond {v}"
-        wants_y, wants_z = True, op is not Op.MOV
-    elif op is Op.CMP:
-        wants_y, wants_z, x_used = True, True, False
-    elif op in (Op.B, Op.CALL):
-        if x >= n:
-            return f"jump to {x} beyond the {n} instructions"
-        if op is Op.B and variant not in Cond._value2member_map_:
-            return f"bad condition {variant}"
-    elif op is Op.IO:
-        if variant == IOMode.SET:
-            if x not in isa.OUTPUT_SIGNALS:
-                return f"IO SET on signal {x}, not an output"
-            wants_y = True
-        elif variant == IOMode.WAIT:
-            if x not in isa.INPUT_SIGNALS:
-                return f"IO WAIT on signal {x}, not an input"
-            wants_y = True
-            wants_z = kz is not Kind.NONE
-        else:
-            return f"bad IO mode {variant}"
-    elif op is Op.TRACK:
-        if (variant >> 1) >= len(isa.COLORS):
-            return f"bad colour {variant >> 1}"
-        if x + len(isa.TRACK_FIELDS) >= v:
-            return "TRACK variables beyond the variable count"
-        wants_y = bool(variant & isa.TRACK_FOLLOW_BIT)
-    if op not in (Op.B, Op.GRIP, Op.IO, Op.TRACK) and variant:
-        return f"{op.name} has a variant"
-    if not x_used and x:
-        return "unused operand set"
-    for wanted, kind, value in ((wants_y, ky, y), (wants_z, kz, z)):
-        if wanted and kind is Kind.NONE:
-            return "a value operand is missing"
-        if not wanted and (kind is not Kind.NONE or value):
-            return "unused operand set"
-        problem = _check_value(p, kind, value)
-        if problem:
-            return problem
+def _check_target(p: Program, o: isa.OperandSpec, index: int, kind: Kind, where: str) -> str | None:
+    if index >= len(p.constants) or p.constants[index].kind not in (ConstKind.JOINTS, ConstKind.POSE):
+        return f"{where} target {index} is not a target"
     return None
+
+
+def _check_speeds(p: Program, o: isa.OperandSpec, index: int, kind: Kind, where: str) -> str | None:
+    if index >= len(p.constants) or p.constants[index].kind is not ConstKind.SPEED:
+        return f"{where} operand is not a speed constant"
+    return None
+
+
+def _check_dest(p: Program, o: isa.OperandSpec, slot: int, kind: Kind, where: str) -> str | None:
+    return f"variable {slot} beyond {p.var_count}" if slot >= p.var_count else None
+
+
+def _check_results(p: Program, o: isa.OperandSpec, slot: int, kind: Kind, where: str) -> str | None:
+    if slot + len(isa.TRACK_FIELDS) >= p.var_count:
+        return f"{where} variables beyond the variable count"
+    return None
+
+
+def _check_label(p: Program, o: isa.OperandSpec, pc: int, kind: Kind, where: str) -> str | None:
+    return f"jump to {pc} beyond the {len(p.code)} instructions" if pc >= len(p.code) else None
+
+
+def _check_output(p: Program, o: isa.OperandSpec, signal: int, kind: Kind, where: str) -> str | None:
+    return f"{where} on signal {signal}, not an output" if signal not in isa.OUTPUT_SIGNALS else None
+
+
+def _check_input(p: Program, o: isa.OperandSpec, signal: int, kind: Kind, where: str) -> str | None:
+    return f"{where} on signal {signal}, not an input" if signal not in isa.INPUT_SIGNALS else None
+
+
+def _check_colour(p: Program, o: isa.OperandSpec, variant: int, kind: Kind, where: str) -> str | None:
+    return f"bad colour {variant >> o.shift}" if (variant >> o.shift) >= len(isa.COLORS) else None
+
+
+_CHECKS = {isa.TARGET: _check_target, isa.SPEEDS: _check_speeds, isa.VALUE: _check_value, isa.ANGLE: _check_value,
+           isa.LEVEL: _check_value, isa.DEST: _check_dest, isa.RESULTS: _check_results, isa.LABEL: _check_label,
+           isa.OUTPUT: _check_output, isa.INPUT: _check_input, isa.COLOUR: _check_colour}
+assert set(_CHECKS) == {o.role for s in isa.SPECS.values() for f in s.forms for o in f.operands}

@@ -12,7 +12,7 @@ import numpy as np
 
 from . import isa
 from .binary import Program
-from .isa import Cond, ConstKind, GripMode, IOMode, Kind, Op
+from .isa import ConstKind, Kind, Op
 
 _SIGNAL_BY_NUMBER = {v: k for k, v in isa.SIGNAL_NAMES.items()}
 _MAX_PAD = 8  # blank lines the disassembler adds to keep an instruction on its source line
@@ -30,6 +30,10 @@ def _f64(value: float) -> str:
     return repr(value)
 
 
+def _has(op: int, mode: int, role: str) -> bool:
+    return any(o.role == role for o in isa.SPECS[Op(op)].form_of(mode >> 4).operands)
+
+
 class _Namer:
     def __init__(self, program: Program):
         self.p = program
@@ -37,7 +41,7 @@ class _Namer:
         self.var_names = list(d.var_names) if d else [f"v{i}" for i in range(program.var_count)]
         if d is None:
             for op, mode, x, _y, _z in program.code:
-                if op == Op.TRACK:
+                if _has(op, mode, isa.RESULTS):
                     for i, field in enumerate(isa.TRACK_FIELDS, start=1):
                         self.var_names[x + i] = f"v{x}.{field}"
         self.const_names = (list(d.const_names) if d else
@@ -47,8 +51,8 @@ class _Namer:
             for pc, name in d.labels:
                 self.labels.setdefault(pc, []).append(name)
         else:
-            for op, _mode, x, _y, _z in program.code:
-                if op in (Op.B, Op.CALL):
+            for op, mode, x, _y, _z in program.code:
+                if _has(op, mode, isa.LABEL):  # in x
                     self.labels.setdefault(x, [f"L{x}"])
 
     def value(self, kind: Kind, v: int) -> str:
@@ -73,49 +77,48 @@ def literal(const) -> str:
 
 
 def instruction_text(record, namer: _Namer) -> str:
+    """`MNEMONIC [KEYWORD] operand, ...`, each operand printed by its role as the ISA table lists them."""
     op, mode, x, y, z = record
-    op = Op(op)
+    spec = isa.SPECS[Op(op)]
     variant, ky, kz = isa.split_mode(mode)
-    v = namer.value
-    if op in (Op.HALT, Op.RET):
-        return op.name
-    if op in (Op.MOVJ, Op.MOVL):
-        return f"{op.name} {namer.target(x)}"
-    if op is Op.MOVC:
-        return f"MOVC {namer.target(x)}, {namer.target(y)}"
-    if op is Op.SPEED:
-        values = namer.p.constants[x].values[:4]
-        return "SPEED " + ", ".join("*" if math.isnan(s) else _f32(s) for s in values)
-    if op is Op.GRIP:
-        return {GripMode.OPEN: "GRIP OPEN", GripMode.CLOSE: "GRIP CLOSE"}.get(variant) or f"GRIP {v(ky, y)}"
-    if op is Op.WAIT:
-        return f"WAIT {v(ky, y)}"
-    if op is Op.MOV:
-        return f"MOV {namer.var_names[x]}, {v(ky, y)}"
-    if op in (Op.ADD, Op.SUB, Op.MUL):
-        return f"{op.name} {namer.var_names[x]}, {v(ky, y)}, {v(kz, z)}"
-    if op is Op.CMP:
-        return f"CMP {v(ky, y)}, {v(kz, z)}"
-    if op is Op.B:
-        mnemonic = "B" if variant == Cond.AL else "B" + Cond(variant).name
-        return f"{mnemonic} {namer.label(x)}"
-    if op is Op.CALL:
-        return f"CALL {namer.label(x)}"
-    if op is Op.IO:
-        signal = _SIGNAL_BY_NUMBER.get(x, str(x))
-        if variant == IOMode.SET:
-            value = v(ky, y)
-            if x == isa.SIGNAL_NAMES["LED"] and ky is not Kind.VAR and value.isdigit() and int(value) > 1:
-                value = f"0x{int(value):06X}"
-            return f"IO SET {signal}, {value}"
-        tail = f", {v(kz, z)}" if kz is not Kind.NONE else ""
-        return f"IO WAIT {signal}, {v(ky, y)}{tail}"
-    if op is Op.TRACK:
-        colour = isa.COLORS[variant >> 1]
-        if variant & isa.TRACK_FOLLOW_BIT:
-            return f"TRACK FOLLOW {colour}, {namer.var_names[x]}, {v(ky, y)}"
-        return f"TRACK FIND {colour}, {namer.var_names[x]}"
-    raise ValueError(f"unknown opcode {op}")
+    form = spec.form_of(variant)
+    fields = {"x": x, "y": y, "z": z, "variant": variant}
+    kinds = {"x": Kind.NONE, "y": ky, "z": kz, "variant": Kind.NONE}
+    words = [_FORMATS[o.role](namer, o, fields[o.field], kinds[o.field], fields) for o in form.operands
+             if not (o.optional and kinds[o.field] is Kind.NONE)]
+    if form.keyword:  # the keyword and the first operand share a source operand: `IO SET LED, 1`
+        words[:1] = [" ".join([form.keyword, *words[:1]])]
+    mnemonic = isa.mnemonic_of(spec.op, form)
+    return f"{mnemonic} {', '.join(words)}" if words else mnemonic
+
+
+# One printer per operand role: (namer, operand spec, field value, its Kind, all the record's fields) -> text.
+def _value(namer: _Namer, o, value: int, kind: Kind, fields) -> str:
+    return namer.value(kind, value)
+
+
+def _level(namer: _Namer, o, value: int, kind: Kind, fields) -> str:
+    text = namer.value(kind, value)
+    if fields["x"] == isa.SIGNAL_NAMES["LED"] and kind is not Kind.VAR and text.isdigit() and int(text) > 1:
+        return f"0x{int(text):06X}"  # a colour
+    return text
+
+
+def _speeds(namer: _Namer, o, index: int, kind: Kind, fields) -> str:
+    return ", ".join("*" if math.isnan(s) else _f32(s) for s in namer.p.constants[index].values[:4])
+
+
+_FORMATS = {
+    isa.TARGET: lambda namer, o, index, kind, fields: namer.target(index),
+    isa.SPEEDS: _speeds,
+    isa.VALUE: _value, isa.ANGLE: _value, isa.LEVEL: _level,
+    isa.DEST: lambda namer, o, slot, kind, fields: namer.var_names[slot],
+    isa.RESULTS: lambda namer, o, slot, kind, fields: namer.var_names[slot],
+    isa.LABEL: lambda namer, o, pc, kind, fields: namer.label(pc),
+    isa.OUTPUT: lambda namer, o, signal, kind, fields: _SIGNAL_BY_NUMBER.get(signal, str(signal)),
+    isa.INPUT: lambda namer, o, signal, kind, fields: _SIGNAL_BY_NUMBER.get(signal, str(signal)),
+    isa.COLOUR: lambda namer, o, variant, kind, fields: isa.COLORS[variant >> o.shift],
+}
 
 
 def disassemble(program: Program, title: str | None = None) -> str:
