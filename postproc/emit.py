@@ -72,8 +72,10 @@ class TargetNames:
                 if not isinstance(ins, Move):
                     continue
                 for target in (ins.via, ins.target):
-                    q = validation.joints.get(id(target)) if target is not None else None
-                    if q is None or not (target.name or "").strip():
+                    if target is None or not target.name or not target.name.strip():
+                        continue
+                    q = validation.joints.get(id(target))
+                    if q is None:
                         continue
                     text = joints(q)
                     key = (target.name, text)
