@@ -326,10 +326,10 @@ def _branch(it, pc, variant, x, y, z):
     cond = Cond(variant)
     if cond is Cond.AL:
         return lambda: target
-    # The ISA's test, decided here for each flag CMP can leave (-1, 0, 1): the run is one tuple lookup.
-    # Indexed by the flag itself, so -1 is the last entry.
-    where = tuple(target if isa.CONDITION_TESTS[cond](flag) else nxt for flag in (0, 1, -1))
-    return lambda: where[it.flag]
+    # The ISA's test, decided here for each flag CMP, IO WAIT and TRACK can leave (-1, 0, 1): running the
+    # branch is one tuple lookup, as fast as the comparison it replaces.
+    where = tuple(target if isa.CONDITION_TESTS[cond](flag) else nxt for flag in (-1, 0, 1))
+    return lambda: where[it.flag + 1]
 
 
 def _call(it, pc, variant, x, y, z):
