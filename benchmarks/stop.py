@@ -1,7 +1,7 @@
 """Stop time of the pendant on the simulated board: from a Stop request to the last servo command.
 
 A looping program moves the simulated arm (automatic mode, real time); at a random moment a Stop is
-requested, either as the page's API call (HTTP POST /api/stop to the pendant served by uvicorn in this
+requested, either as the page's API call (HTTP POST /api/stop to the pendant, served from a thread of this
 process) or as a signal (SIGUSR1, which `armctl pendant` turns into a stop). The stop time runs until the
 last command reaches the servos (the hold at the pose reached); the run also checks the servos then stand
 still. For comparison it measures the watchdog: a jog whose page stops sending heartbeats, from the last
@@ -17,11 +17,9 @@ import json
 import os
 import random
 import signal
-import socket
 import statistics
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -31,16 +29,12 @@ PROGRAM = "SPEED 120, 600, 100, 400\nLOOP\n  MOVJ J(-60, 20, 20, -90, 0)\n  MOVJ
 
 
 def serve(app):
-    import uvicorn
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", lifespan="off"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    while not server.started:
-        time.sleep(0.01)
-    return server, thread, port
+    """The pendant's own server (runtime.pendant.server) on a free loopback port, from a thread."""
+    from runtime.pendant.server import listen, start
+    server = start(app, listen("127.0.0.1", 0))
+    if not server.started:
+        raise RuntimeError("the pendant's server did not start")
+    return server
 
 
 def wait_idle(session, timeout=5.0):
@@ -73,7 +67,8 @@ def main(argv=None) -> int:
     arm = build_arm(sim=True, model=model)
     session = Session(arm, TeachStore(data / "targets.json", model), data / "programs")
     session.load_program(assemble(PROGRAM, model, filename="wave.rasm").to_bytes(), "wave.rbin")
-    server, thread, port = serve(create_app(session, loopback_hosts=None))
+    server = serve(create_app(session, loopback_hosts=None))
+    port = server.port
     signal.signal(signal.SIGUSR1, lambda *_: session.stop("SIGUSR1 received"))
     conn = http.client.HTTPConnection("127.0.0.1", port, timeout=5)
     body = json.dumps({"reason": "Stop pressed"})
@@ -108,8 +103,8 @@ def main(argv=None) -> int:
         wait_idle(session)
         watchdog.append((arm.driver.last_move_t - t_last) * 1000.0)
 
-    server.should_exit = True
-    thread.join(5)
+    server.stop()
+    server.join()
     session.close()
     every = results["api"] + results["signal"]
     med = {k: statistics.median(v) for k, v in results.items()}
