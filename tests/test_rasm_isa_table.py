@@ -5,13 +5,13 @@ from __future__ import annotations
 import operator
 
 import pytest
+from test_interpreter import run
 
 from runtime.errors import UserError
 from runtime.rasm import isa
 from runtime.rasm.assembler import AssemblyError, _Assembler, assemble
 from runtime.rasm.binary import _CHECKS, encode, load_program
 from runtime.rasm.disassembler import _FORMATS, disassemble
-from test_interpreter import run
 
 # One operand as a user writes it, per role (SPEEDS is four source operands).
 SAMPLE = {isa.TARGET: "J(0, 0, 0, -90, 0)", isa.SPEEDS: "10, *, 20, 30", isa.VALUE: "v", isa.ANGLE: "30",

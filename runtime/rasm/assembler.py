@@ -10,9 +10,10 @@ from __future__ import annotations
 import codecs
 import difflib
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, ClassVar
+from typing import ClassVar
 
 from robot_description import RobotModel
 
@@ -21,7 +22,6 @@ from . import isa
 from .binary import Constant, DebugInfo, Program, encode, read_capped, round_f32
 from .isa import Cond, ConstKind, IOMode, Kind, Op
 from .parser import Line, Operand, Statement, Word, parse
-
 
 FLOAT32_MAX = 3.4028234663852886e38  # targets and speeds are stored as float32
 BUZZER_MAX_TENTHS = 50  # what the kit's board takes (runtime.motor.registers), so the run does not refuse it
