@@ -87,31 +87,47 @@ def run(args) -> int:
     finally:
         progress.clear()
     _print_diagnostics(result, args.quiet)
-    write_rasm = result.errors == 0 or args.allow_invalid
-    outputs: list[tuple[Path | str, str]] = [(output, result.rasm)] if write_rasm else []
+    written = output if result.errors == 0 or args.allow_invalid else None
+    # failures are drawn in red, so preview even an invalid program
+    preview = _Preview(result, written) if args.preview or args.html else None
+    outputs: list[tuple[Path | str, str]] = [(output, result.rasm)] if written else []
     if args.report:
-        outputs.append((args.report, json.dumps(result.report(str(output) if write_rasm else None), indent=1) + "\n"))
-    preview = None
-    if args.preview or args.html:  # failures are drawn in red, so preview even an invalid program
-        from .preview import command as preview_command
-        from .preview.conversion import from_conversion
+        outputs.append((args.report, json.dumps(result.report(str(written) if written else None), indent=1) + "\n"))
+    if args.html:
+        outputs.append((args.html, preview.page(args.html, args.speed)))
+    write_outputs(outputs)  # all or nothing: a failed run leaves every earlier output as it was
+    _print_summary(result, written, args.quiet)
+    if args.html:
+        preview.say_written(args.html)
+    if args.preview:
+        preview.serve(args.port, args.speed)
+    return EXIT_INVALID if result.errors else 0
+
+
+class _Preview:
+    """The preview of a conversion, drawn before any output is written."""
+
+    def __init__(self, result, written: Path | None):
         from robot_description import load
 
-        model = load()
-        preview = from_conversion(result, model, rasm_name=str(output) if write_rasm else None)
-        preview_command.say_if_cut_short(preview.trajectory)
-        if args.html:
-            outputs.append((args.html, preview_command.html_page(preview.trajectory, preview.markers,
-                                                                 preview.failed, args.html, args.speed, model)))
-    write_outputs(outputs)  # all or nothing: a failed run leaves every earlier output as it was
-    _print_summary(result, output if write_rasm else None, args.quiet)
-    if preview is not None:
-        if args.html:
-            preview_command.html_written(preview.trajectory, preview.markers, preview.failed, args.html)
-        if args.preview:
-            preview_command.serve_preview(preview.trajectory, preview.markers, preview.failed, args.port,
-                                          args.speed, model)
-    return EXIT_INVALID if result.errors else 0
+        from .preview import command
+        from .preview.conversion import from_conversion
+
+        self.command = command
+        self.model = load()
+        self.input = from_conversion(result, self.model, rasm_name=str(written) if written else None)
+        command.say_if_cut_short(self.input.trajectory)
+
+    def page(self, path: str, speed: float) -> str:
+        i = self.input
+        return self.command.html_page(i.trajectory, i.markers, i.failed, path, speed, self.model)
+
+    def say_written(self, path: str) -> None:
+        self.command.html_written(self.input.trajectory, self.input.markers, self.input.failed, path)
+
+    def serve(self, port: int | None, speed: float) -> None:
+        i = self.input
+        self.command.serve_preview(i.trajectory, i.markers, i.failed, port, speed, self.model)
 
 
 def _check_arguments(args, source: Path, output: Path) -> None:

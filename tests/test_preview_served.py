@@ -14,8 +14,6 @@ import time
 import urllib.request
 from pathlib import Path
 
-import pytest
-
 from conftest import ROOT
 
 BIN = Path(sys.executable).parent

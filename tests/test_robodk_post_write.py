@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from conftest import ROOT
 
 POST = ROOT / "postproc/robodk_post/RASM_Dofbot5.py"

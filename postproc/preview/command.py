@@ -1,7 +1,8 @@
 """`python -m postproc.preview INPUT [--html FILE] [--port N] [--speed F]`: preview a program.
 
-`postproc` shares the options with `add_arguments(parser, preview_flag=True)` and, after converting,
-calls `preview_conversion(result, html=args.html, serve=args.preview, port=args.port, speed=args.speed)`.
+`postproc` shares the options with `add_arguments(parser, preview_flag=True)`; after converting it builds
+the page with `html_page` (written with its other outputs, all or nothing) and serves with `serve_preview`.
+`preview_conversion(result, html=..., serve=...)` does both for a postproc.convert result.
 
 INPUT is a RoboDK program or a target list (converted and validated as `postproc` does, failures drawn in
 red), a RASM file (.rasm, assembled in memory) or a binary (.rbin). With --html the preview is written to
