@@ -411,4 +411,4 @@ def test_rasm_on_a_file_that_is_not_text_exits_2_in_one_line(cmd, tmp_path):
     path = tmp_path / "t.rasm"
     path.write_bytes(b"MOVJ J(0, 0, 0, -90, 0)\n\xff\xfe\x00HALT\n")
     r = cmd("rasm", "check", path)
-    assert r.returncode == 2 and r.stderr.count("\n") == 1 and f"{path}: error: not a text file" in r.stderr, r.stderr
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and f"{path}:2:1: error: not a text file" in r.stderr, r.stderr
