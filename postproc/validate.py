@@ -244,36 +244,11 @@ def _check_targets(program: Program, kin: Kinematics, options: Options, v: Valid
         label = _label(target, role)
         v.joints[id(target)] = q[i]
         if outside[i].any():
-            v.add(ins, ERROR, f"{label} is outside the joint limits: " + "; ".join(limit_violations(kin.model, q[i])))
+            v.add(ins, ERROR, f"{label} is outside the joint limits: " + "; ".join(kin.model.limit_violations(q[i])))
         elif disagree[i]:
             _explain_disagreement(kin, options, v, ins, target, label, expected[i], dpos[i], drot[i])
         if point_problems[i]:
             v.add(ins, ERROR, f"{label}: {point_problems[i]}")
-
-
-def limit_violations(model, joints_deg) -> list[str]:
-    """Why joints are outside the limits, each angle written so that it visibly differs from the limit."""
-    problems = []
-    for joint, value in zip(model.joints, joints_deg):
-        value = float(value)
-        if not math.isfinite(value):
-            problems.append(f"{joint.name} is {value}")
-        elif not joint.within_limits(value):
-            limit = joint.upper_deg if value > joint.upper_deg else joint.lower_deg
-            problems.append(f"{joint.name} {beyond(value, limit)} deg outside {joint.lower_deg:g}..{joint.upper_deg:g}")
-    return problems
-
-
-def beyond(value: float, limit: float) -> str:
-    """`value` (past `limit`) in 3 decimals, more when rounding would make it read as the limit itself,
-    and as 1e+308 rather than 309 digits when huge."""
-    if abs(value) >= 1e9:
-        return f"{value:.6g}"
-    for decimals in range(3, 13):
-        text = f"{value:.{decimals}f}"
-        if float(text) != limit:
-            return text
-    return repr(value)
 
 
 def _explain_disagreement(kin, options, v, ins, target, label, flange, dpos, drot) -> None:
@@ -627,7 +602,7 @@ def _cartesian_paths(kin, options, v, seg, rows, q0, q1, geo, pitch0, pitch2, ro
     lower, upper = np.array(kin.model.lower_deg), np.array(kin.model.upper_deg)
     outside = ok[:, None] & ((q < lower - 1e-9) | (q > upper + 1e-9))
     report(outside.any(axis=1), lambda i, k: f"the {label[i]} leaves the joint limits: "
-                                             + "; ".join(limit_violations(kin.model, q[k])))
+                                             + "; ".join(kin.model.limit_violations(q[k])))
     radial = np.hypot(pts[:, 0], pts[:, 1])
     report(ok & (radial < options.singular_mm),
            lambda i, k: f"the {label[i]} passes the base axis (singularity: the base angle is undefined)")

@@ -125,9 +125,9 @@ class RobotModel:
             if not math.isfinite(value):
                 problems.append(f"{joint.name} is {value}")
             elif not joint.within_limits(value):
-                problems.append(
-                    f"{joint.name} {value:.3f} deg outside {joint.lower_deg:g}..{joint.upper_deg:g}"
-                )
+                limit = joint.upper_deg if value > joint.upper_deg else joint.lower_deg
+                problems.append(f"{joint.name} {angle_past_limit(value, limit)} deg outside "
+                                f"{joint.lower_deg:g}..{joint.upper_deg:g}")
         return problems
 
     @property
@@ -238,3 +238,15 @@ def as_dict(model: RobotModel) -> dict:
     d["urdf_path"] = str(model.urdf_path)
     d["fingerprint"] = model.fingerprint_hex
     return d
+
+
+def angle_past_limit(value: float, limit: float) -> str:
+    """`value` (past `limit`) in 3 decimals, more when rounding would make it read as the limit itself,
+    and as 1e+308 rather than 309 digits when huge."""
+    if abs(value) >= 1e9:
+        return f"{value:.6g}"
+    for decimals in range(3, 13):
+        text = f"{value:.{decimals}f}"
+        if float(text) != limit:
+            return text
+    return repr(value)

@@ -63,3 +63,12 @@ def test_limit_outside_servo_range_is_refused(model, tmp_path):
     (tmp_path / "robot.json").write_text(json.dumps(data))
     with pytest.raises(DescriptionError, match="joint1"):
         load_from(tmp_path / "robot.json")
+
+
+def test_limit_messages_show_the_angle_compactly_and_distinct_from_the_limit(model):
+    huge = model.limit_violations([1e308, 0, 0, -90, 0])
+    assert huge == ["joint1 1e+308 deg outside -90..90"]
+    # rounding to 3 decimals would print 180.000, which reads as inside -90..180
+    just_past = model.limit_violations([0, 0, 0, -90, 180.0000001])
+    assert just_past == ["joint5 180.0000001 deg outside -90..180"]
+    assert model.limit_violations([0, 0, 0, -90, -95.25]) == ["joint5 -95.250 deg outside -90..180"]
