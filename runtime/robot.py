@@ -98,6 +98,9 @@ class Motion(Protocol):
     def stop(self) -> None: ...
 
 
+_LONGEST_WAIT_S = 86_400.0  # well inside threading.TIMEOUT_MAX on every platform
+
+
 class Clock:
     """Wall-clock time. Waits are interruptible, so that a stop takes effect at once."""
 
@@ -111,7 +114,13 @@ class Clock:
         """Sleep; returns False early if interrupted."""
         if seconds <= 0:
             return not self._wake.is_set()
-        return not self._wake.wait(seconds)
+        end = time.monotonic() + seconds
+        while True:  # in pieces: Event.wait overflows past threading.TIMEOUT_MAX (a WAIT of centuries)
+            left = end - time.monotonic()
+            if left <= 0:
+                return True
+            if self._wake.wait(min(left, _LONGEST_WAIT_S)):
+                return False
 
     def interrupt(self) -> None:
         self._wake.set()
