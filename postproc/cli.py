@@ -36,7 +36,7 @@ def build_parser() -> ArgumentParser:
         "orientation, IK branch jumps, singularities and the table plane."))
     p.add_argument("input", help="RoboDK program (.py), or a target list (.csv, .json)")
     p.add_argument("-o", "--output", help="RASM file to write (default: INPUT with .rasm)")
-    p.add_argument("--format", choices=convert.FORMATS, help="input format (default: detected from the content)")
+    p.add_argument("--format", choices=convert.FORMATS, help="input format (default: from the extension .py, .csv or .json, else from the content)")
     p.add_argument("--report", metavar="FILE.json", help="write a status for every source instruction")
     p.add_argument("--allow-invalid", action="store_true",
                    help="write the RASM even when checks fail (it is marked INVALID); the exit code is still 1")

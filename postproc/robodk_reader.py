@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from runtime.cliutil import read_capped
 from runtime.errors import EXIT_USAGE, UserError
 
 from . import poses, robodk_lines
@@ -80,7 +81,7 @@ def decode(data: bytes, file: str) -> tuple[str, Diagnostic | None]:
 
 def read_file(path: str | Path) -> Program:
     try:
-        data = Path(path).read_bytes()
+        data = read_capped(path, "a RoboDK program")
     except OSError as exc:
         raise UserError(f"cannot read: {exc.strerror or exc}", file=str(path), exit_code=EXIT_USAGE) from None
     text, note = decode(data, str(path))

@@ -16,6 +16,7 @@ import math
 from bisect import bisect_right
 from pathlib import Path
 
+from runtime.cliutil import read_capped
 from runtime.errors import EXIT_USAGE, UserError
 
 from . import poses
@@ -30,7 +31,7 @@ KNOWN = {*JOINT_KEYS, *POSE_KEYS, "move", "speed", "gripper", "pause_ms", "name"
 
 def read_file(path: str | Path, kind: str) -> Program:
     try:
-        data = Path(path).read_bytes()
+        data = read_capped(path, "a target list")
     except OSError as exc:
         raise UserError(f"cannot read: {exc.strerror or exc}", file=str(path), exit_code=EXIT_USAGE) from None
     text, note = decode(data, str(path))

@@ -44,6 +44,18 @@ def run_main(prog: str, build: Callable[[], argparse.ArgumentParser], argv: Sequ
         return 70
 
 
+MAX_FILE_BYTES = 64 * 1024 * 1024  # far above any real program or target list: a guard against /dev/zero
+
+
+def read_capped(path: str | os.PathLike, what: str, limit: int = MAX_FILE_BYTES) -> bytes:
+    """The file's bytes, or a UserError when there are more than `limit` of them (OSError passes through)."""
+    with open(path, "rb") as fh:
+        data = fh.read(limit + 1)
+    if len(data) > limit:
+        raise UserError(f"too large for {what}: more than {limit // 2**20} MiB", file=str(path))
+    return data
+
+
 def write_atomic(path: str | os.PathLike, data: bytes | str) -> None:
     """Write a file so that readers see the old content or the new one, never half of it."""
     target = Path(path)

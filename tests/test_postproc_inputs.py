@@ -119,3 +119,17 @@ def test_unknown_keyword_of_a_robodk_call_is_warned_at_its_line(tmp_path, capsys
     assert code == 0
     assert f"{path}:4: warning: MoveJ: unknown argument extra= is ignored" in err
     assert "MOVJ J(10, 0, 0, -90, 0)" in out.read_text()
+
+
+@pytest.mark.parametrize("name, what", [("prog.py", "a RoboDK program"), ("t.csv", "a target list"),
+                                        ("t.json", "a target list")])
+def test_an_input_too_large_to_be_a_program_is_refused_before_it_is_read(tmp_path, capsys, monkeypatch, name, what):
+    import runtime.cliutil
+    monkeypatch.setattr(runtime.cliutil, "MAX_FILE_BYTES", 1000)  # the 64 MiB default, scaled down
+    monkeypatch.setattr(runtime.cliutil.read_capped, "__defaults__", (1000,))
+    path = tmp_path / name
+    path.write_text(HEADER + "#" * 2000 + "\n" if name.endswith(".py") else "j1,j2,j3,j4,j5\n" + "0,0,0,-90,0\n" * 100)
+    out = tmp_path / "out.rasm"
+    code, err = run(capsys, path, "-o", out)
+    assert code == 2 and f"{path}: error: too large for {what}: more than 0 MiB" in err, err
+    assert not out.exists()

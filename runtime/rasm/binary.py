@@ -30,6 +30,7 @@ import numpy as np
 
 from robot_description import RobotModel
 
+from ..cliutil import MAX_FILE_BYTES, read_capped  # noqa: F401 - MAX_FILE_BYTES is part of this API
 from ..errors import EXIT_USAGE, UserError
 from . import isa
 from .isa import ConstKind, Kind
@@ -42,7 +43,6 @@ FLAG_DEBUG = 1
 FLAG_WIDE_LINES = 2
 # Far above the largest program the format holds (65 536 instructions, constants and numbers, with every
 # name 255 bytes long is about 55 MiB); a bound, so that /dev/zero or a stray huge file is refused, not read.
-MAX_FILE_BYTES = 64 * 1024 * 1024
 
 
 @dataclass(frozen=True)
@@ -159,15 +159,6 @@ def load_program(data: bytes | str | Path, model: RobotModel) -> LoadedProgram:
         return _load(bytes(data), model)
     except _Bad as exc:
         raise UserError(str(exc), file=where, exit_code=EXIT_USAGE) from None
-
-
-def read_capped(path: str | Path, what: str, limit: int = MAX_FILE_BYTES) -> bytes:
-    """The file's bytes, or a UserError when there are more than `limit` of them (OSError passes through)."""
-    with open(path, "rb") as fh:
-        data = fh.read(limit + 1)
-    if len(data) > limit:
-        raise UserError(f"too large for {what}: more than {limit // 2**20} MiB", file=str(path))
-    return data
 
 
 def _looks_like_text(data: bytes) -> bool:
