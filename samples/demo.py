@@ -4,6 +4,7 @@ Every step is printed before it runs, so a new user sees what to type on their o
 """
 from __future__ import annotations
 
+import argparse
 import os
 import shlex
 import subprocess
@@ -23,7 +24,10 @@ def step(title: str, *argv: str) -> None:
         sys.exit(f"demo: step failed with exit code {result.returncode}: {shlex.join(argv)}")
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                            epilog=f"Writes job.rasm, report.json, preview.html, job.rbin, trace.jsonl and bus.jsonl "
+                                   f"to {OUT}.").parse_args(argv)
     OUT.mkdir(exist_ok=True)
     os.chdir(HERE.parent)
     sample = "samples/robodk/pick_and_place.py"
