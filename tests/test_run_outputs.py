@@ -59,7 +59,8 @@ def test_an_unwritable_bus_trace_fails_before_the_run_and_touches_no_output(cmd,
     r = cmd("armctl", "run", binary, "--sim", "--trace", trace, "--bus-trace", bad, "--json")
     line = _one_line(r)
     assert r.returncode == 2 and line.startswith(f"armctl: error: cannot write --bus-trace {bad}: ")
-    assert r.stdout == ""  # nothing ran, so there is no summary
+    summary = json.loads(r.stdout)  # nothing ran: the summary says why
+    assert summary["instructions_executed"] == 0 and summary["error"].startswith("cannot write --bus-trace")
     assert trace.read_text() == "OLD\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["t.jsonl"]  # no staged file left behind
 
@@ -121,6 +122,16 @@ def test_json_summary_of_a_refused_move_counts_what_ran(cmd, tmp_path):
     summary = json.loads(r.stdout)
     assert summary["instructions_executed"] == 2 and summary["error"]
     assert summary["joints_deg"][0] == pytest.approx(20, abs=0.1)
+
+
+def test_json_summary_when_the_program_cannot_be_loaded(cmd, tmp_path):
+    junk = tmp_path / "junk.rbin"
+    junk.write_bytes(b"junk")
+    r = cmd("armctl", "run", junk, "--sim", "--json")
+    assert r.returncode == 2 and "not a RASM binary" in _one_line(r)
+    summary = json.loads(r.stdout)
+    assert summary["joints_deg"] is None and summary["instructions_executed"] == 0
+    assert "not a RASM binary" in summary["error"]
 
 
 # ---- --address ------------------------------------------------------------------------------------------------

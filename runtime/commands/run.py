@@ -189,13 +189,18 @@ def run(args) -> int:
     from ..rasm.binary import load_program
     from ..robot import MotionRefused, RobotFault
 
-    refuse_overlap([args.program], [("--trace", args.trace), ("--bus-trace", args.bus_trace)])
-    model = load()
-    program = load_program(Path(args.program), model)
-    inputs = _parse_inputs(args.input)
-    if inputs and not args.sim:
-        raise UserError("--input presets inputs of the simulated board only (use --sim)")
-    outputs = _Outputs([("--trace", args.trace), ("--bus-trace", args.bus_trace)])
+    try:  # what can go wrong before the arm is opened: the --json summary still closes the output
+        refuse_overlap([args.program], [("--trace", args.trace), ("--bus-trace", args.bus_trace)])
+        model = load()
+        program = load_program(Path(args.program), model)
+        inputs = _parse_inputs(args.input)
+        if inputs and not args.sim:
+            raise UserError("--input presets inputs of the simulated board only (use --sim)")
+        outputs = _Outputs([("--trace", args.trace), ("--bus-trace", args.bus_trace)])
+    except UserError as exc:
+        if args.json:
+            print(json.dumps(_summary(None, None, 0, 0, True, exc)))
+        raise
     try:
         arm = open_arm(sim=args.sim, bus=1 if args.bus is None else args.bus, address=args.address,
                        realtime=args.realtime or args.view, bus_trace=outputs.get("--bus-trace"), inputs=inputs,
