@@ -19,14 +19,20 @@ from . import convert
 
 MAX_PRINTED = 50  # per severity; the report has them all
 MIN_STEP = 0.01  # finer than the servos move: more samples, nothing more found
+# Coarser than this and neighbouring samples of a sound path differ by more than the branch-jump threshold
+# (and a real collision between two samples can go unseen).
+LARGEST_STEP_MM = 10.0
+LARGEST_STEP_DEG = 5.0
 
 
-def _step(text: str) -> float:
-    """argparse type of --step-mm / --step-deg."""
-    value = positive_float(text)
-    if value < MIN_STEP:
-        raise argparse.ArgumentTypeError(f"must be at least {MIN_STEP}, not {text!r}")
-    return value
+def _step_between(largest: float):
+    def step(text: str) -> float:
+        """argparse type of --step-mm / --step-deg."""
+        value = positive_float(text)
+        if not MIN_STEP <= value <= largest:
+            raise argparse.ArgumentTypeError(f"must be {MIN_STEP:g} to {largest:g}, not {text!r}")
+        return value
+    return step
 
 
 def build_parser() -> ArgumentParser:
@@ -40,10 +46,11 @@ def build_parser() -> ArgumentParser:
     p.add_argument("--report", metavar="FILE.json", help="write a status for every source instruction")
     p.add_argument("--allow-invalid", action="store_true",
                    help="write the RASM even when checks fail (it is marked INVALID); the exit code is still 1")
-    p.add_argument("--step-mm", type=_step, default=1.0,
-                   help=f"path sampling step along MoveL/MoveC (mm, at least {MIN_STEP})")
-    p.add_argument("--step-deg", type=_step, default=1.0,
-                   help=f"path sampling step in orientation and along MoveJ (deg, at least {MIN_STEP})")
+    p.add_argument("--step-mm", type=_step_between(LARGEST_STEP_MM), default=1.0,
+                   help=f"path sampling step along MoveL/MoveC (mm, {MIN_STEP:g} to {LARGEST_STEP_MM:g}; default 1)")
+    p.add_argument("--step-deg", type=_step_between(LARGEST_STEP_DEG), default=1.0,
+                   help=f"path sampling step in orientation and along MoveJ (deg, {MIN_STEP:g} to {LARGEST_STEP_DEG:g}; "
+                        "default 1)")
     p.add_argument("-q", "--quiet", action="store_true", help="print errors only")
     from .preview.command import add_arguments as add_preview_arguments
     add_preview_arguments(p, preview_flag=True)

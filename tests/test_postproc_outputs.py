@@ -94,6 +94,15 @@ def test_steps_finer_than_the_servos_are_refused(program, capsys, option, value)
     assert f"argument {option}:" in err and len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.parametrize("option,value", [("--step-mm", "50"), ("--step-deg", "30"), ("--step-mm", "1e300")])
+def test_steps_too_coarse_to_check_a_path_are_refused(program, capsys, option, value):
+    # at 50 mm the sample program's sound arc showed a 32 deg "branch jump" between neighbouring samples
+    with pytest.raises(SystemExit) as stop:
+        main([str(program), "-o", str(program.with_name("a.rasm")), option, value])
+    assert stop.value.code == 2
+    assert f"argument {option}: must be 0.01 to " in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("keyword,option", [("step_mm", "--step-mm"), ("step_deg", "--step-deg")])
 def test_a_move_of_too_many_samples_is_refused_before_sampling(program, keyword, option):
     """Through the API (the RoboDK post, the preview) there is no argparse bound: the count is checked."""
