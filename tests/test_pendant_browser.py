@@ -294,3 +294,31 @@ def test_without_the_token_off_loopback_every_request_is_refused(browser, tmp_pa
         page.close()
     finally:
         p.close()
+
+
+def test_a_refused_number_stays_on_screen_and_the_box_shows_the_real_value(page, pendant):
+    set_number(page, 0, 5)
+    pendant.wait(lambda s: s["state"] == "idle" and abs(s["joints"][0] - 5) < 1e-6, what="J1 at 5")
+    set_number(page, 0, 500)
+    time.sleep(0.5)  # ten state pushes later
+    message = page.locator("[data-testid=message]")
+    assert message.is_visible() and "joint1 500" in message.text_content()
+    assert page.locator("[data-testid=number-0]").input_value() == "5.0", "the box shows where the arm is"
+    assert pendant.state()["joints"][0] == 5.0
+    page.click("[data-testid=record]")  # the next action clears it
+    page.wait_for_selector("[data-testid=message]", state="hidden")
+
+
+def test_a_bad_program_upload_shows_why(page, pendant, tmp_path):
+    junk, source = tmp_path / "junk.rbin", tmp_path / "job.rasm"
+    junk.write_bytes(bytes(range(256)) * 4)
+    source.write_text("; a taught job\nSPEED 30, 100, 100, 100\nMOVJ J(0, 10, 20, -90, 0)\nMOVJ J(10, 10, 20, -90, 0)\n")
+    for path, expected in ((junk, "not a RASM binary"), (source, "assemble it with `rasm asm`")):
+        page.set_input_files("[data-testid=program-file]", str(path))
+        page.wait_for_selector("[data-testid=message]:not([hidden])")
+        time.sleep(0.5)
+        text = page.locator("[data-testid=message]").text_content()
+        assert path.name in text and expected in text
+        assert page.locator("[data-testid=message]").is_visible()
+        page.keyboard.press("Shift")  # the user's next action clears it
+        page.wait_for_selector("[data-testid=message]", state="hidden")

@@ -23,7 +23,28 @@ async function api(path, body, raw) {
   return data;
 }
 
-function showError(e) { $("reason").textContent = String(e.message || e); }
+// Errors go to their own line under the header (the state pushed every 50 ms rewrites the reason), and stay
+// until the user's next action or MESSAGE_MS, whichever comes first.
+const MESSAGE_MS = 8000;
+let messageTimer = null, messageShownAt = 0;
+function showError(e) {
+  const box = $("message");
+  box.textContent = String((e && e.message) || e);
+  box.hidden = false;
+  messageShownAt = Date.now();
+  clearTimeout(messageTimer);
+  messageTimer = setTimeout(clearMessage, MESSAGE_MS);
+  restoreBoxes();
+}
+function clearMessage() { clearTimeout(messageTimer); $("message").hidden = true; $("message").textContent = ""; }
+for (const ev of ["pointerdown", "keydown"]) {
+  document.addEventListener(ev, () => { if (Date.now() - messageShownAt > 300) clearMessage(); }, true);
+}
+// A refused number means the typed value is not where the arm is: show the arm's real value again.
+function restoreBoxes() {
+  if (!last || !limits) return;
+  [...last.joints, last.gripper].forEach((v, i) => { editing.delete(i); $(`n${i}`).value = v.toFixed(1); });
+}
 
 // ---------------------------------------------------------------- connection
 function connect() {
@@ -59,9 +80,10 @@ function build(l) {
     slider.addEventListener("pointerup", () => setTimeout(() => editing.delete(i), 300));
     slider.addEventListener("input", () => { box.value = slider.value; moveAxis(i, slider.value); });
     slider.addEventListener("change", () => { moveAxis(i, slider.value, true); setTimeout(() => editing.delete(i), 300); });
-    box.addEventListener("focus", () => editing.add(i));
+    // The readout leaves a box alone only while the user types in it; once entered, it follows the arm.
+    box.addEventListener("input", () => editing.add(i));
     box.addEventListener("blur", () => editing.delete(i));
-    box.addEventListener("change", () => moveAxis(i, box.value, true));
+    box.addEventListener("change", () => { editing.delete(i); moveAxis(i, box.value, true); });
   });
   document.querySelectorAll(".jog").forEach(holdToRun);
   $("no-cam").hidden = l.camera; $("cam").hidden = !l.camera;
@@ -230,7 +252,7 @@ async function targetAction(act, name, i, list) {
   } catch (e) { showError(e); }
 }
 
-async function check(r) { const d = await r.json(); if (!r.ok) throw new Error(d.error); return d; }
+async function check(r) { const d = await r.json().catch(() => ({})); if (!r.ok) throw new Error(d.error || `${r.status} ${r.statusText}`); return d; }
 
 $("record").addEventListener("click", async () => {
   try { refreshTargets((await api("/api/targets", {})).targets); } catch (e) { showError(e); }
@@ -241,7 +263,7 @@ $("save").addEventListener("click", async () => {
   try {
     const r = await api("/api/targets/save", { name: $("program-name").value });
     out.className = "result"; out.textContent = `saved ${r.rasm}\nassembled ${r.rbin} (${r.bytes} bytes, ${r.instructions} instructions): loaded`;
-  } catch (e) { out.className = "result error"; out.textContent = e.message; }
+  } catch (e) { out.className = "result error"; out.textContent = e.message; showError(e); }
 });
 
 $("program-file").addEventListener("change", async () => {
@@ -252,7 +274,8 @@ $("program-file").addEventListener("change", async () => {
     const r = await api(`/api/program?name=${encodeURIComponent(file.name)}`, null, await file.arrayBuffer());
     out.className = "result"; out.textContent = `loaded ${r.name} (${r.instructions} instructions)`;
     askToRun();
-  } catch (e) { out.className = "result error"; out.textContent = e.message; }
+  } catch (e) { showError(`${file.name}: ${e.message}`); }
+  $("program-file").value = "";  // choosing the same file again loads it again
 });
 $("run").addEventListener("click", askToRun);
 
