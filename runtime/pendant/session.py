@@ -334,16 +334,20 @@ class Session:
 
     def save_program(self, name: str) -> dict:
         """Write the targets as <name>.rasm, assemble it to <name>.rbin, and load it."""
-        check_name(name)
+        check_name(name, what="program name")
+        self._refuse_while_running("stop it before saving the targets as a program")
         source = to_rasm(self.store.list(), name, self.model)
-        self.programs_dir.mkdir(parents=True, exist_ok=True)
-        rasm_path = self.programs_dir / f"{name}.rasm"
-        from ..cliutil import write_atomic
-        write_atomic(rasm_path, source)
+        rasm_path, rbin_path = self.programs_dir / f"{name}.rasm", self.programs_dir / f"{name}.rbin"
         data = assemble_source(source, str(rasm_path), self.model)
-        rbin_path = self.programs_dir / f"{name}.rbin"
-        write_atomic(rbin_path, data)
-        info = self.load_program(data, f"{name}.rbin")
+        from ..cliutil import write_outputs
+        with self._lock:  # a program started meanwhile must not see its files replaced
+            self._refuse_while_running("stop it before saving the targets as a program")
+            try:
+                self.programs_dir.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise UserError(f"cannot create {self.programs_dir}: {exc.strerror or exc}") from None
+            write_outputs([(rasm_path, source), (rbin_path, data)])
+            info = self.load_program(data, f"{name}.rbin")
         return {"rasm": str(rasm_path), "rbin": str(rbin_path), "bytes": len(data), "source": source, **info}
 
     def load_program(self, data: bytes, name: str) -> dict:
@@ -351,12 +355,16 @@ class Session:
         from ..rasm.binary import load_program
         program = load_program(bytes(data), self.model)
         with self._lock:
-            if self.state == RUNNING and self.mode == AUTOMATIC:
-                raise Busy("a program is running: stop it before loading another")
+            self._refuse_while_running("stop it before loading another")
             self.program, self.program_name, self.program_runs = program, name, 0
             self.reason = f"loaded {name}: confirm to run"
         code = getattr(program, "code", None)
         return {"name": name, "instructions": len(code) if code is not None else None}
+
+    def _refuse_while_running(self, what_to_do: str) -> None:
+        with self._lock:
+            if self.state == RUNNING and self.mode == AUTOMATIC:
+                raise Busy(f"a program is running: {what_to_do}")
 
     def run_program(self, client: str, loop: bool = False) -> None:
         program = self.program

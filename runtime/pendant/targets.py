@@ -41,11 +41,12 @@ class TargetError(ValueError):
     """A teach-list request that cannot be done (bad name, unknown target). Nothing was changed."""
 
 
-def check_name(name: str) -> str:
+def check_name(name: str, what: str = "target name") -> str:
+    """`name` as a RASM label; `what` names the field in the message (a target's or the program's name)."""
     if not isinstance(name, str) or not NAME.match(name):
-        raise TargetError(f"target name {name!r}: use a letter or _, then up to 31 letters, digits or _")
+        raise TargetError(f"{what} {name!r}: use a letter or _, then up to 31 letters, digits or _")
     if name.upper() in _reserved() or name.startswith("_loop"):
-        raise TargetError(f"target name {name!r} is a RASM word; choose another")
+        raise TargetError(f"{what} {name!r} is a RASM word; choose another")
     return name
 
 
