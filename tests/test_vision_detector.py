@@ -187,3 +187,23 @@ def test_one_blur_and_one_hsv_conversion_serve_every_colour(detector, monkeypatc
         monkeypatch.setattr(opencv, name, counting)
     found = detector.detect(frame)
     assert len(found) == 3 and calls == {"blur": 1, "bgr_to_hsv": 1}
+
+
+GREEN, RED = ((60, 220, 180), "green"), ((0, 255, 255), "red")
+
+
+@pytest.mark.parametrize("size, box, colour", [
+    ((1080, 1920), (1800, 0, 120, 100), GREEN), ((480, 640), (100, 50, 100, 80), GREEN),
+    ((400, 400), (50, 50, 100, 100), GREEN), ((1080, 1920), (37, 611, 301, 97), RED),
+    ((200, 200), (50, 50, 100, 100), RED)])  # 200 px wide: the count scales by 1.5625 and was 10500 in 102x102
+@pytest.mark.parametrize("width", [160, 0], ids=["processed", "full"])
+def test_area_never_exceeds_the_box_and_estimates_the_object(detector, size, box, colour, width):
+    from dataclasses import replace
+    settings = replace(detector.table.settings, process_width=width)
+    hsv, name = colour
+    d = Detector(replace(detector.table, settings=settings)).find(_frame_with(hsv, box, size=size), name)
+    x, y, w, h = d.box
+    assert d.area <= w * h
+    assert d.area == pytest.approx(box[2] * box[3], rel=0.1)
+    widening = size[1] / 160  # the blur scales with the frame: about frame width / 160 px per edge
+    assert abs(w - box[2]) <= 2 * widening + 1 and abs(h - box[3]) <= 2 * widening + 1

@@ -21,7 +21,7 @@ from .colors import REFERENCE_WIDTH, Color, ColorTable
 class Detection:
     color: str
     box: tuple[int, int, int, int]  # x, y, w, h in frame pixels (pixel i covers [i, i+1))
-    area: int  # pixels of the colour inside the box
+    area: int  # pixels of the colour inside the box, estimated at the processing resolution
 
     @property
     def center(self) -> tuple[float, float]:
@@ -138,7 +138,8 @@ class Detector:
         x0, y0 = int(round(x * sx)), int(round(y * sy))
         x1 = min(prepared.frame_width, int(round((x + w) * sx)))
         y1 = min(prepared.frame_height, int(round((y + h) * sy)))
-        return Detection(color.name, (x0, y0, x1 - x0, y1 - y0), area)
+        # the count is scaled from the processed image and the box rounded on its own: keep area <= w*h
+        return Detection(color.name, (x0, y0, x1 - x0, y1 - y0), min(area, (x1 - x0) * (y1 - y0)))
 
     # whole frames
     def detect(self, frame: np.ndarray, names: Iterable[str] | None = None) -> list[Detection]:
