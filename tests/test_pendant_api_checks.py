@@ -45,3 +45,77 @@ def test_a_bad_program_name_is_called_the_program_name(client):
     client.post("/api/targets", json={})
     r = client.post("/api/targets/save", json={"name": "bad name/.."})
     assert r.status_code == 400 and r.json()["error"].startswith("program name 'bad name/..'")
+
+
+POSTS = ["/api/targets", "/api/targets/order", "/api/targets/play", "/api/targets/save", "/api/program/run",
+         "/api/track", "/api/stop", "/api/reset", "/api/continue", "/api/move", "/api/jog", "/api/release",
+         "/api/heartbeat"]
+NOT_OBJECTS = [b"", b"{", b"[]", b'"x"', b"1", b"null", b"[" * 100_000, b"1" + b"0" * 5000, b"\xff\xfe"]
+BAD_FIELDS = [  # (path, body, the field the answer must name)
+    ("/api/jog", {}, "axis"), ("/api/jog", {"axis": "a", "dir": 1}, "axis"), ("/api/jog", {"axis": 0}, "dir"),
+    ("/api/jog", {"axis": 0, "dir": "x"}, "dir"), ("/api/jog", {"axis": 0, "dir": 1, "speed": "abc"}, "speed"),
+    ("/api/jog", {"axis": True, "dir": 1}, "axis"), ("/api/jog", {"axis": 1.5, "dir": 1}, "axis"),
+    ("/api/move", {"axis": "a", "value": 1}, "axis"), ("/api/move", {"axis": 0}, "value"),
+    ("/api/move", {"axis": 0, "value": "abc"}, "value"), ("/api/move", {"joints": 5}, "joints"),
+    ("/api/move", {"joints": ["a", 0, 0, 0, 0]}, "joints"), ("/api/move", {"gripper": "x"}, "gripper"),
+    ("/api/move", {"axis": 0, "value": 10 ** 400}, "value"),
+    ("/api/targets", {"name": 5}, "name"), ("/api/targets", {"name": []}, "name"),
+    ("/api/targets/order", {}, "order"), ("/api/targets/order", {"order": "p1"}, "order"),
+    ("/api/targets/order", {"order": [1, 2]}, "order"), ("/api/targets/save", {}, "name"),
+    ("/api/targets/save", {"name": 5}, "name"), ("/api/program/run", {"loop": "yes"}, "loop"),
+    ("/api/track", {}, "colour"), ("/api/track", {"colour": 1}, "colour"), ("/api/stop", {"reason": 5}, "reason"),
+    ("/api/heartbeat", {"client": 5}, "client"),
+]
+PYTHON_TEXT = ("could not convert", "invalid literal", "is not iterable", "has no attribute", "Traceback")
+
+
+def refused(r, field: str | None = None) -> str:
+    assert r.status_code == 400, (r.status_code, r.text)
+    error = r.json()["error"]
+    assert not any(t in error for t in PYTHON_TEXT), error
+    if field:
+        assert f'"{field}"' in error, error
+    return error
+
+
+def test_malformed_bodies_are_refused_naming_the_field(session, client):
+    client.post("/api/targets", json={})
+    for path in POSTS:
+        for body in NOT_OBJECTS:
+            refused(client.post(path, content=body, headers={"Content-Type": "application/json"}))
+    for body in NOT_OBJECTS + [b"{}", b'{"name": 5}']:
+        refused(client.patch("/api/targets/p1", content=body, headers={"Content-Type": "application/json"}))
+    for path, body, field in BAD_FIELDS:
+        assert field in refused(client.post(path, json=body), field)
+    assert "must be a JSON object" in refused(client.post("/api/jog", json=[]))
+    assert session.state == "idle" and [t.name for t in session.store.list()] == ["p1"]
+
+
+def next_error(ws) -> str:
+    for _ in range(200):
+        message = ws.receive_json()
+        if message["type"] == "error":
+            return message["error"]
+    raise AssertionError("no error message")
+
+
+def test_malformed_socket_messages_are_answered_and_the_connection_stays(session, client):
+    with client.websocket_connect("/ws") as ws:
+        assert ws.receive_json()["type"] == "hello"
+        for text, expected in (('{"type": "jog"}', '"axis"'), ("[]", "JSON object"), ('"x"', "JSON object"),
+                               ("{", "not valid JSON"), ('{"type": 5}', '"type"'), ("{}", '"type"'),
+                               ('{"type": "move", "axis": "a", "value": 1}', '"axis"'),
+                               ('{"type": "move", "joints": "abc"}', '"joints"'),
+                               ('{"type": "jog", "axis": 0, "dir": 1, "speed": NaN}', '"speed"'),
+                               ('{"type": "warp"}', "unknown command")):
+            ws.send_text(text)
+            error = next_error(ws)
+            assert expected in error and not any(t in error for t in PYTHON_TEXT), (text, error)
+        ws.send_bytes(b'{"type": "stop"}')
+        assert "JSON text" in next_error(ws)
+        ws.send_text('{"type": "move", "axis": 0, "value": 5}')
+        for _ in range(200):
+            if ws.receive_json().get("joints", [0])[0] == 5:
+                break
+        else:
+            raise AssertionError("the socket no longer carries commands")

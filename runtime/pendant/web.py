@@ -27,6 +27,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from ..errors import UserError
 from ..robot import MotionRefused
+from .fields import BadRequest, Fields
 from .session import Busy, Session
 from .targets import TargetError
 
@@ -34,6 +35,7 @@ STATIC = Path(__file__).resolve().parent / "static"
 COOKIE = "pendant_token"
 MAX_PROGRAM_BYTES = 4 * 1024 * 1024
 _clients = itertools.count(1)
+REFUSED = (ValueError, TypeError, Busy, MotionRefused, TargetError, UserError)  # answered 400/409, never 500
 
 
 def _same_origin(origin: str, host: str, scheme: str) -> bool:
@@ -108,7 +110,7 @@ def create_app(session: Session, token: str | None = None, loopback_hosts: set[s
     async def targets(request: Request) -> Response:
         if request.method == "POST":
             body = await _json(request)
-            session.record(body.get("name"))
+            session.record(body.text("name", default=None))
         return JSONResponse({"targets": _targets(session)})
 
     async def target(request: Request) -> Response:
@@ -117,11 +119,11 @@ def create_app(session: Session, token: str | None = None, loopback_hosts: set[s
             session.store.delete(name)
         else:
             body = await _json(request)
-            session.store.rename(name, body.get("name"))
+            session.store.rename(name, body.text("name"))
         return JSONResponse({"targets": _targets(session)})
 
     async def reorder(request: Request) -> Response:
-        session.store.reorder((await _json(request)).get("order", []))
+        session.store.reorder((await _json(request)).texts("order"))
         return JSONResponse({"targets": _targets(session)})
 
     async def play(request: Request) -> Response:
@@ -130,30 +132,29 @@ def create_app(session: Session, token: str | None = None, loopback_hosts: set[s
 
     async def save(request: Request) -> Response:
         body = await _json(request)
-        info = await asyncio.to_thread(session.save_program, str(body.get("name", "")))
+        info = await asyncio.to_thread(session.save_program, body.text("name"))
         return JSONResponse(info)
 
     async def program(request: Request) -> Response:
         data = await request.body()
         if len(data) > MAX_PROGRAM_BYTES:
             raise UserError(f"program is {len(data)} bytes; the limit is {MAX_PROGRAM_BYTES}")
-        name = Path(request.query_params.get("name", "program.rbin")).name
+        name = Path(request.query_params.get("name", "")).name or "program.rbin"
         return JSONResponse(session.load_program(data, name))
 
     async def run(request: Request) -> Response:
         body = await _json(request)
-        session.run_program(_client(body), loop=bool(body.get("loop", False)))
+        session.run_program(_client(body), loop=body.flag("loop", False))
         return JSONResponse(session.snapshot())
 
     async def track(request: Request) -> Response:
         body = await _json(request)
-        session.track(_client(body), str(body.get("colour", "")))
+        session.track(_client(body), body.text("colour"))
         return JSONResponse(session.snapshot())
 
     async def command(request: Request) -> Response:
         """The WebSocket's messages over HTTP, for scripts: stop, reset, continue, move, jog, release, heartbeat."""
-        body = await _json(request)
-        body["type"] = request.path_params["name"]
+        body = await _json(request, kind=request.path_params["name"])
         _dispatch(session, _client(body), body)
         return JSONResponse(session.snapshot())
 
@@ -177,12 +178,14 @@ def create_app(session: Session, token: str | None = None, loopback_hosts: set[s
         pusher = asyncio.create_task(push())
         try:
             while True:
-                message = json.loads(await ws.receive_text())
+                event = await ws.receive()
+                if event["type"] == "websocket.disconnect":
+                    break
                 try:
-                    _dispatch(session, client, message)
-                except (ValueError, TypeError, Busy, MotionRefused, TargetError, UserError) as exc:
+                    _dispatch(session, client, _socket_message(event))
+                except REFUSED as exc:  # a bad message is answered; the connection stays
                     await ws.send_json({"type": "error", "error": str(exc)})
-        except (WebSocketDisconnect, RuntimeError, json.JSONDecodeError):
+        except (WebSocketDisconnect, RuntimeError):
             pass
         finally:
             session.disconnected(client)
@@ -209,28 +212,25 @@ def create_app(session: Session, token: str | None = None, loopback_hosts: set[s
         WebSocketRoute("/ws", socket),
         Mount("/static", StaticFiles(directory=STATIC), name="static"),
     ]
-    handlers = {exc: refused for exc in (ValueError, TypeError, Busy, MotionRefused, TargetError, UserError)}
+    handlers = {exc: refused for exc in REFUSED}
     app = Starlette(routes=routes, exception_handlers=handlers)
     return Guard(app, token, loopback_hosts)
 
 
-def _dispatch(session: Session, client: str, message: dict) -> None:
-    kind = message.get("type")
+def _dispatch(session: Session, client: str, message: Fields) -> None:
+    kind = message.text("type")
     if kind == "stop":
-        session.stop(str(message.get("reason") or "Stop pressed"))
+        session.stop(message.text("reason", default="") or "Stop pressed")
     elif kind == "heartbeat":
         session.heartbeat(client)
     elif kind == "jog":
-        session.jog(client, int(message["axis"]), int(message["dir"]), float(message.get("speed", 0.3)))
+        session.jog(client, message.integer("axis"), message.integer("dir"), message.number("speed", default=0.3))
     elif kind == "release":
         session.release(client)
-    elif kind == "move" and "axis" in message:
-        session.move_axis(client, int(message["axis"]), float(message["value"]))
+    elif kind == "move" and message.has("axis"):
+        session.move_axis(client, message.integer("axis"), message.number("value"))
     elif kind == "move":
-        joints = message.get("joints")
-        gripper = message.get("gripper")
-        session.move_to(client, None if joints is None else [float(v) for v in joints],
-                        None if gripper is None else float(gripper))
+        session.move_to(client, message.numbers("joints", default=None), message.number("gripper", default=None))
     elif kind == "reset":
         session.reset_fault()
     elif kind == "continue":
@@ -239,21 +239,33 @@ def _dispatch(session: Session, client: str, message: dict) -> None:
         raise ValueError(f"unknown command {kind!r}")
 
 
-def _client(body: dict) -> str:
-    return str(body.get("client") or "http")
+def _client(body: Fields) -> str:
+    return body.text("client", default="") or "http"
 
 
 def _targets(session: Session) -> list[dict]:
     return [{"name": t.name, "joints": list(t.joints), "gripper": t.gripper} for t in session.store.list()]
 
 
-async def _json(request: Request) -> dict:
+async def _json(request: Request, kind: str | None = None) -> Fields:
+    """The request's JSON object; `kind`, for the socket's commands over HTTP, is their "type"."""
     if request.headers.get("content-type", "").split(";")[0].strip() != "application/json":
-        raise ValueError("send the request body as application/json")
+        raise BadRequest("send the request body as application/json")
     try:
         body = await request.json()
-    except (json.JSONDecodeError, UnicodeDecodeError):
-        raise ValueError("the request body is not valid JSON") from None
-    if not isinstance(body, dict):
-        raise ValueError("the request body must be a JSON object")
-    return body
+    except (ValueError, UnicodeDecodeError, RecursionError):  # ValueError: JSONDecodeError, huge integers
+        raise BadRequest("the request body is not valid JSON") from None
+    if kind is not None and isinstance(body, dict):
+        body["type"] = kind
+    return Fields(body)
+
+
+def _socket_message(event: dict) -> Fields:
+    text = event.get("text")
+    if text is None:
+        raise BadRequest("send socket messages as JSON text")
+    try:
+        message = json.loads(text)
+    except (ValueError, RecursionError):
+        raise BadRequest("the socket message is not valid JSON") from None
+    return Fields(message, "a socket message")
