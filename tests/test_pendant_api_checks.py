@@ -1,6 +1,7 @@
 """The pendant's JSON API and socket refuse what they cannot do with a message, and change nothing then."""
 from __future__ import annotations
 
+import threading
 import time
 
 import pytest
@@ -119,3 +120,26 @@ def test_malformed_socket_messages_are_answered_and_the_connection_stays(session
                 break
         else:
             raise AssertionError("the socket no longer carries commands")
+
+
+def test_the_answer_to_stop_shows_the_arm_stopped(session, client):
+    run_wave(session, client)
+    time.sleep(0.3)
+    answer = client.post("/api/stop", json={"reason": "Stop pressed"}).json()
+    assert answer["state"] == "idle" and answer["reason"] == "Stop pressed"
+    assert answer["last_stop"]["state"] == "running"
+
+
+def test_while_a_stop_is_under_way_the_state_says_stopping(session):
+    release = threading.Event()
+
+    def slow_to_stop():  # a job that takes its time to come to rest
+        release.wait(5)
+
+    session._start("running", "automatic", slow_to_stop, owner="a", heartbeat=False)
+    session.stop("Stop pressed")
+    snap = session.snapshot()
+    assert snap["state"] == "stopping" and "Stop pressed" in snap["reason"]
+    assert not session.wait_stopped(0.05)
+    release.set()
+    assert session.wait_stopped(2.0) and session.snapshot()["state"] == "idle"

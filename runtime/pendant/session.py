@@ -27,6 +27,7 @@ from .arm import PendantArm
 from .targets import TeachStore, TargetError, check_name, to_rasm
 
 IDLE, JOGGING, TRACKING, RUNNING, FAULT = "idle", "jogging", "tracking", "running", "fault"
+STOPPING = "stopping"  # shown while a stopped job comes to rest (the job's own state until it has)
 MANUAL, AUTOMATIC = "manual", "automatic"
 GRIPPER_AXIS = 5
 LIMIT_MARGIN_DEG = 0.5  # jogging stops this short of a joint limit
@@ -93,8 +94,10 @@ class Session:
         pose = self.kin.fk(joints)
         euler = self.kin.euler_deg(pose[:3, :3])[0]
         with self._lock:
+            stopping = self._halt_reason is not None and self._busy()
             snap = {
-                "state": self.state, "mode": self.mode, "reason": self.reason,
+                "state": STOPPING if stopping else self.state, "mode": self.mode,
+                "reason": f"stopping: {self._halt_reason}" if stopping else self.reason,
                 "manual_input": self.state in (IDLE, JOGGING) or (self.state == RUNNING and self.mode == MANUAL),
                 "joints": [round(float(v), 3) for v in joints],
                 "gripper": round(float(self.gate.gripper()), 3),
@@ -153,6 +156,13 @@ class Session:
         """Stop whatever moves, now. Never blocks on the moving job."""
         with self._lock:
             self._halt(reason)
+
+    def wait_stopped(self, timeout: float) -> bool:
+        """Wait up to `timeout` for the moving job to come to rest after a stop; True once it has."""
+        job = self._job
+        if job is not None:
+            job.join(timeout)
+        return not self._busy()
 
     def _halt(self, reason: str) -> None:
         # called with the lock held

@@ -34,6 +34,7 @@ from .targets import TargetError
 STATIC = Path(__file__).resolve().parent / "static"
 COOKIE = "pendant_token"
 MAX_PROGRAM_BYTES = 4 * 1024 * 1024
+STOP_ANSWER_S = 2.0  # how long POST /api/stop waits for the arm to come to rest before answering
 _clients = itertools.count(1)
 REFUSED = (ValueError, TypeError, Busy, MotionRefused, TargetError, UserError)  # answered 400/409, never 500
 
@@ -154,8 +155,11 @@ def create_app(session: Session, token: str | None = None, loopback_hosts: set[s
 
     async def command(request: Request) -> Response:
         """The WebSocket's messages over HTTP, for scripts: stop, reset, continue, move, jog, release, heartbeat."""
-        body = await _json(request, kind=request.path_params["name"])
+        kind = request.path_params["name"]
+        body = await _json(request, kind=kind)
         _dispatch(session, _client(body), body)
+        if kind == "stop":  # answer with the arm at rest (or, past the bound, "stopping")
+            await asyncio.to_thread(session.wait_stopped, STOP_ANSWER_S)
         return JSONResponse(session.snapshot())
 
     async def camera(request: Request) -> Response:
