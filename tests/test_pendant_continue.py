@@ -8,6 +8,7 @@ import pytest
 from runtime.pendant.arm import build_arm
 from runtime.pendant.session import IDLE, RUNNING, Busy, Session
 from runtime.pendant.targets import TeachStore
+from runtime.pendant.fields import Fields
 from runtime.pendant.web import _dispatch
 
 
@@ -42,7 +43,7 @@ def test_wait_zero_pauses_until_continue(session, model):
     time.sleep(0.3)
     assert session.state == RUNNING and abs(session.gate.joints()[0] - 20) < 1e-6  # it stays put
     assert "Continue" in session.snapshot()["reason"]
-    _dispatch(session, "a", {"type": "continue"})
+    _dispatch(session, "a", Fields({"type": "continue"}))
     until(lambda: session.state == IDLE)
     assert abs(session.gate.joints()[0] + 20) < 1e-6 and not session.snapshot()["paused"]
 
