@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+from bisect import bisect_right
 import re
 import threading
 from dataclasses import asdict, dataclass
@@ -63,21 +64,39 @@ class TeachStore:
     def _read(self) -> list[Target]:
         if not self.path.exists():
             return []
+        file = str(self.path)
         try:
-            doc = json.loads(self.path.read_text())
+            text = self.path.read_text(encoding="utf-8")
+            doc = json.loads(text)
         except (OSError, UnicodeDecodeError) as exc:
-            raise UserError(f"cannot read the teach targets: {exc}", file=str(self.path)) from None
+            raise UserError(f"cannot read the teach targets: {exc}", file=file) from None
         except json.JSONDecodeError as exc:
-            raise UserError(f"not valid JSON: {exc.msg}", file=str(self.path), line=exc.lineno,
-                            col=exc.colno) from None
+            raise UserError(f"not valid JSON: {exc.msg}", file=file, line=exc.lineno, col=exc.colno) from None
+        except (ValueError, RecursionError):  # an integer of thousands of digits, nesting thousands deep
+            raise UserError("not valid JSON: a number too long or nesting too deep", file=file) from None
         if not isinstance(doc, dict) or not isinstance(doc.get("targets"), list):
-            raise UserError('expected {"version": 1, "targets": [...]}', file=str(self.path))
-        targets = []
+            raise UserError('expected {"version": 1, "robot": "...", "targets": [...]}', file=file, line=1)
+        key_lines, target_lines = _layout(text)
+        if doc.get("version", FILE_VERSION) != FILE_VERSION:
+            raise UserError(f'"version" is {doc["version"]!r}; this pendant reads version {FILE_VERSION}',
+                            file=file, line=key_lines.get("version"))
+        robot = doc.get("robot", self.model.fingerprint_hex)
+        if robot != self.model.fingerprint_hex:  # angles taught on another arm would mean other poses here
+            raise UserError(f'these targets were taught on another robot ("robot" is {robot!r}, this robot is '
+                            f'{self.model.fingerprint_hex!r}): move the file aside or use another --data-dir',
+                            file=file, line=key_lines.get("robot"))
+        targets: list[Target] = []
         for i, item in enumerate(doc["targets"]):
+            line = target_lines[i] if i < len(target_lines) else None
             try:
+                if not isinstance(item, dict):
+                    raise TargetError("must be an object with a name, joints and gripper")
+                for key in ("name", "joints", "gripper"):
+                    if key not in item:
+                        raise TargetError(f'has no "{key}"')
                 targets.append(self._validated(item["name"], item["joints"], item["gripper"], targets))
-            except (KeyError, TypeError, TargetError) as exc:
-                raise UserError(f"target {i + 1}: {exc}", file=str(self.path)) from None
+            except TargetError as exc:
+                raise UserError(f"target {i + 1}: {exc}", file=file, line=line) from None
         return targets
 
     def _write(self) -> None:
@@ -90,16 +109,18 @@ class TeachStore:
         check_name(name)
         if any(t.name == name for t in existing):
             raise TargetError(f"a target named {name!r} already exists")
-        try:
-            q = tuple(float(v) for v in joints)
-            g = float(gripper)
-        except (TypeError, ValueError):
-            raise TargetError("joints must be five numbers and gripper a number") from None
-        if len(q) != self.model.dof or not all(map(math.isfinite, (*q, g))):
-            raise TargetError(f"joints must be {self.model.dof} finite numbers")
+        dof = self.model.dof
+        if not isinstance(joints, (list, tuple)) or len(joints) != dof or not all(map(_is_finite, joints)):
+            raise TargetError(f'"joints" must be a list of {dof} finite numbers, not {_shown(joints)}')
+        if not _is_finite(gripper):
+            raise TargetError(f'"gripper" must be a finite number, not {_shown(gripper)}')
+        q, g = tuple(float(v) for v in joints), float(gripper)
         problems = self.model.limit_violations(q)
+        gr = self.model.gripper
+        if not gr.min_deg <= g <= gr.max_deg:
+            problems.append(f"gripper {g:g} deg outside {gr.min_deg:g}..{gr.max_deg:g}")
         if problems:
-            raise TargetError("outside the joint limits: " + "; ".join(problems))
+            raise TargetError("outside the limits: " + "; ".join(problems))
         return Target(name, q, g)
 
     # the list
@@ -147,6 +168,62 @@ class TeachStore:
             if t.name == name:
                 return i
         raise TargetError(f"no target named {name!r}")
+
+
+def _is_finite(value) -> bool:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
+
+
+def _shown(value) -> str:
+    text = json.dumps(value, default=str)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _layout(text: str) -> tuple[dict[str, int], list[int]]:
+    """For a text json.loads accepted: the line each top-level key's value starts on, and the line each
+    element of the top-level "targets" array starts on (a repeated key: its last value, as json.loads)."""
+    decoder = json.JSONDecoder()
+    starts = [0] + [i + 1 for i, ch in enumerate(text) if ch == "\n"]
+
+    def skip(i: int) -> int:
+        while i < len(text) and text[i] in " \t\r\n":
+            i += 1
+        return i
+
+    def line(i: int) -> int:
+        return bisect_right(starts, i)
+
+    keys: dict[str, int] = {}
+    elements: list[int] = []
+    i = skip(0)
+    if text[i:i + 1] != "{":
+        return keys, elements
+    i = skip(i + 1)
+    while text[i:i + 1] == '"':
+        key, i = decoder.raw_decode(text, i)
+        i = skip(skip(i) + 1)  # past the colon
+        keys[key] = line(i)
+        if key == "targets" and text[i] == "[":
+            elements = []
+            i = skip(i + 1)
+            while text[i] != "]":
+                elements.append(line(i))
+                _, i = decoder.raw_decode(text, i)
+                i = skip(i)
+                if text[i] == ",":
+                    i = skip(i + 1)
+            i += 1
+        else:
+            _, i = decoder.raw_decode(text, i)
+        i = skip(i)
+        if text[i:i + 1] == ",":
+            i = skip(i + 1)
+    return keys, elements
 
 
 def to_rasm(targets: Sequence[Target], program: str, model: RobotModel) -> str:
