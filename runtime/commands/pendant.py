@@ -1,9 +1,11 @@
 """`armctl pendant [--sim | --bus N] [--host H] [--port P] [--token T] [--data-dir D]`: the web teach pendant."""
 from __future__ import annotations
 
+import ipaddress
 import os
 import secrets
 import signal
+import socket
 import sys
 from pathlib import Path
 
@@ -12,6 +14,7 @@ from ..errors import UserError
 
 EXIT_FAULT = 3
 DEFAULT_DATA_DIR = Path("~/.local/share/rasm-arm")
+WILDCARDS = ("0.0.0.0", "::", "")  # every address of the machine: none of them is one to open
 
 
 def register(sub) -> None:
@@ -41,6 +44,40 @@ def _is_loopback(host: str) -> bool:
 def _loopback_hosts(host: str, port: int) -> set[str]:
     names = {host, "localhost", "127.0.0.1"} if host in ("127.0.0.1", "localhost") else {host}
     return {f"{n}:{port}" for n in names} | ({"[::1]:%d" % port} if host == "::1" else set())
+
+
+def own_addresses(ipv6: bool = False) -> list[str]:
+    """This machine's addresses that a tablet could open, without loopback or link-local ones: first the
+    one the system would send from toward the outside (connecting a UDP socket sends nothing), then those
+    its host name resolves to. Empty when there is none."""
+    family = socket.AF_INET6 if ipv6 else socket.AF_INET
+    found = []
+    try:
+        with socket.socket(family, socket.SOCK_DGRAM) as probe:
+            probe.connect(("2001:db8::1" if ipv6 else "192.0.2.1", 9))  # documentation addresses
+            found.append(probe.getsockname()[0])
+    except OSError:
+        pass
+    try:
+        found += [info[4][0] for info in socket.getaddrinfo(socket.gethostname(), None, family, socket.SOCK_DGRAM)]
+    except (OSError, UnicodeError):
+        pass
+    usable = []
+    for address in found:
+        try:
+            ip = ipaddress.ip_address(address.split("%")[0])
+        except ValueError:
+            continue
+        if not (ip.is_loopback or ip.is_link_local or ip.is_unspecified) and address not in usable:
+            usable.append(address)
+    return usable
+
+
+def addresses_to_open(hosts: list[str], port: int, token: str | None) -> list[str]:
+    """The addresses to print, one per host; a placeholder one when no host is known."""
+    query = f"?token={token}" if token else ""
+    shown = [f"[{h}]" if ":" in h else h for h in hosts] or ["<this machine's address>"]
+    return [f"http://{h}:{port}/{query}" for h in shown]
 
 
 def run(args) -> int:
@@ -82,11 +119,13 @@ def run(args) -> int:
     app = create_app(session, token=token, loopback_hosts=None if exposed else _loopback_hosts(args.host, args.port))
     signal.signal(signal.SIGUSR1, lambda *_: session.stop("SIGUSR1 received"))
 
-    shown = f"[{args.host}]" if ":" in args.host else args.host
-    url = f"http://{shown}:{args.port}/" + (f"?token={token}" if token else "")
-    print(f"pendant: {arm.label}, open {url}", flush=True)
+    hosts = own_addresses(ipv6=":" in args.host) if args.host in WILDCARDS else [args.host]
+    urls = addresses_to_open(hosts, args.port, token)
+    print(f"pendant: {arm.label}, open {urls[0]}", flush=True)
     if exposed:
         print(f"pendant: listening on {args.host}: every request needs the token {token}", flush=True)
+    for url in urls[1:]:
+        print(f"pendant: also at {url}", flush=True)
     try:
         started = serve(app, listener)
     finally:
