@@ -177,6 +177,8 @@ def test_three_recorded_targets_save_as_a_program_that_assembles(page, pendant, 
 
 
 def test_loading_a_binary_and_confirming_runs_it_and_stop_halts_it(page, pendant, cmd, tmp_path):
+    page.click("[data-testid=record]")  # a target whose buttons automatic mode must disable
+    page.wait_for_selector("[data-testid=targets] li")
     src = tmp_path / "wave.rasm"
     src.write_text("SPEED 90, 400, 100, 400\nLOOP\n  MOVJ J(-60, 20, 20, -90, 0)\n  MOVJ J(60, 20, 20, -90, 0)\nENDLOOP\n")
     assert cmd("rasm", "asm", src, "-o", tmp_path / "wave.rbin").returncode == 0
@@ -187,6 +189,13 @@ def test_loading_a_binary_and_confirming_runs_it_and_stop_halts_it(page, pendant
     pendant.wait(lambda s: s["state"] == "running" and s["mode"] == "automatic", what="running")
     page.wait_for_selector("#auto-banner:not([hidden])")
     assert page.locator("[data-testid=slider-1]").is_disabled(), "manual input is disabled in automatic mode"
+    page.wait_for_selector("[data-testid=targets] li button:disabled")
+    for control in ("[data-testid=targets] li button", "[data-testid=program-name]", "[data-testid=program-file]",
+                    "[data-testid=record]", "[data-testid=save]"):
+        boxes = page.locator(control)
+        assert boxes.count() > 0 and all(boxes.nth(i).is_disabled() for i in range(boxes.count())), control
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "pendant-automatic.png"), full_page=True)
     time.sleep(0.5)
     assert not still(pendant, 0.1), "the program moves the arm"
     t0 = time.monotonic()
@@ -322,3 +331,30 @@ def test_a_bad_program_upload_shows_why(page, pendant, tmp_path):
         assert page.locator("[data-testid=message]").is_visible()
         page.keyboard.press("Shift")  # the user's next action clears it
         page.wait_for_selector("[data-testid=message]", state="hidden")
+
+
+@pytest.mark.parametrize("width, height", [(1280, 900), (390, 844)])
+def test_target_rows_stay_on_one_line_and_the_reason_is_shown_whole(browser, pendant, width, height):
+    page = browser.new_page()
+    page.set_viewport_size({"width": width, "height": height})
+    errors = []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    try:
+        page.goto(pendant.base + "/")
+        page.wait_for_function("document.querySelector('[data-testid=state]').textContent === 'idle'")
+        for _ in range(2):
+            page.click("[data-testid=record]")
+        page.wait_for_function("document.querySelectorAll('[data-testid=targets] li').length >= 2")
+        pendant.request("/api/stop", {"reason": "no heartbeat from the pendant for 304 ms: holding the pose"})
+        page.wait_for_function("document.querySelector('[data-testid=reason]').textContent.includes('holding')")
+        for row in page.locator("[data-testid=targets] li").all():
+            name, delete = row.locator(".name").bounding_box(), row.locator("[data-act=delete]").bounding_box()
+            assert abs(name["y"] - delete["y"]) < name["height"], "the row's buttons are on its line"
+        reason = page.locator("[data-testid=reason]")
+        assert reason.evaluate("e => e.scrollWidth <= e.clientWidth && e.scrollHeight <= e.clientHeight + 1")
+        assert reason.bounding_box()["width"] > 150
+        ARTIFACTS.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(ARTIFACTS / f"pendant-{width}.png"), full_page=True)
+        assert errors == [], errors  # no 404 for /favicon.ico either
+    finally:
+        page.close()

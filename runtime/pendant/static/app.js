@@ -226,9 +226,10 @@ async function refreshTargets(list) {
     const li = document.createElement("li");
     li.dataset.name = t.name;
     li.innerHTML = `<span class="name"></span> <small>${t.joints.map((v) => v.toFixed(0)).join(" ")} | ${t.gripper.toFixed(0)}</small>
-      <button data-act="up" title="move up">↑</button><button data-act="down" title="move down">↓</button>
-      <button data-act="rename">rename</button><button data-act="delete">✕</button>`;
+      <button class="manual" data-act="up" title="move up">↑</button><button class="manual" data-act="down" title="move down">↓</button>
+      <button class="manual" data-act="rename">rename</button><button class="manual" data-act="delete" title="delete">✕</button>`;
     li.querySelector(".name").textContent = t.name;
+    li.querySelectorAll(".manual").forEach((b) => { b.disabled = !!last && !last.manual_input; });
     li.querySelectorAll("button").forEach((b) => b.addEventListener("click", () => targetAction(b.dataset.act, t.name, i, list)));
     ol.appendChild(li);
   });
