@@ -342,14 +342,18 @@ def test_target_rows_stay_on_one_line_and_the_reason_is_shown_whole(browser, pen
     try:
         page.goto(pendant.base + "/")
         page.wait_for_function("document.querySelector('[data-testid=state]').textContent === 'idle'")
+        count = len(pendant.request("/api/targets")["targets"]) + 2
         for _ in range(2):
             page.click("[data-testid=record]")
-        page.wait_for_function("document.querySelectorAll('[data-testid=targets] li').length >= 2")
+            time.sleep(0.2)
+        page.wait_for_function(f"document.querySelectorAll('[data-testid=targets] li').length === {count}")
         pendant.request("/api/stop", {"reason": "no heartbeat from the pendant for 304 ms: holding the pose"})
         page.wait_for_function("document.querySelector('[data-testid=reason]').textContent.includes('holding')")
-        for row in page.locator("[data-testid=targets] li").all():
-            name, delete = row.locator(".name").bounding_box(), row.locator("[data-act=delete]").bounding_box()
-            assert abs(name["y"] - delete["y"]) < name["height"], "the row's buttons are on its line"
+        offsets = page.evaluate("""[...document.querySelectorAll('[data-testid=targets] li')].map((li) => {
+            const name = li.querySelector('.name').getBoundingClientRect();
+            return Math.abs(li.querySelector('[data-act=delete]').getBoundingClientRect().top - name.top) / name.height;
+        })""")
+        assert len(offsets) == count and max(offsets) < 1, "each row's buttons are on its line"
         reason = page.locator("[data-testid=reason]")
         assert reason.evaluate("e => e.scrollWidth <= e.clientWidth && e.scrollHeight <= e.clientHeight + 1")
         assert reason.bounding_box()["width"] > 150
