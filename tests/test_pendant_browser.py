@@ -135,15 +135,19 @@ def still(pendant, seconds: float = 0.15) -> bool:
     return pendant.state()["board_joints"] == a
 
 
-def assert_held_promptly(s: dict, t_action: float, reason: str) -> None:
+def assert_held_promptly(s: dict, t_action: float, reason: str, mid_move: bool = True) -> None:
     """The page's action reached the pendant, which halted for that reason and sent the servos a hold.
     The 1 s bound is wide, so that a busy machine cannot fail it; the exact timing is checked in-process
     (test_safety_manual_motion) and measured by benchmarks/stop.py. What it catches here is an action
-    that never arrives or a motion left to run on (a program's moves here take over a second)."""
+    that never arrives or a motion left to run on (a program's moves here take over a second).
+    A jog is a chain of short steps: released between two of them, the arm already stands at the last
+    one, so there is nothing to hold (mid_move=False); the callers then check that it stands still."""
     stop = s["last_stop"]
     assert s["reason"] == reason and stop["reason"] == reason
     assert t_action < stop["t"] < t_action + 1.0, "the page sent it at once"
-    assert t_action < s["last_servo_command_t"] < t_action + 1.0, "the servos were told to hold"
+    assert s["last_servo_command_t"] < t_action + 1.0, "no command long after the stop"
+    if mid_move:
+        assert t_action < s["last_servo_command_t"], "the servos were told to hold"
 
 
 def test_slider_moves_the_simulated_joint_and_the_readout_follows(page, pendant):
@@ -218,7 +222,7 @@ def test_held_jog_moves_and_a_released_one_stops(page, pendant):
     t0 = time.monotonic()
     page.mouse.up()
     s = pendant.wait(lambda s: s["state"] == "idle", what="released")
-    assert_held_promptly(s, t0, "jog released")  # not the watchdog: the page still sends heartbeats
+    assert_held_promptly(s, t0, "jog released", mid_move=False)  # not the watchdog: heartbeats still come
     assert still(pendant)
 
 
