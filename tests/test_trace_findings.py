@@ -91,9 +91,9 @@ def test_failed_transactions_are_not_findings(tmp_path):
 def test_an_unreadable_trace_names_the_file(tmp_path):
     missing = tmp_path / "nonexist.jsonl"
     r = _decode_cli(missing)
-    assert r.returncode == 2 and r.stderr.strip() == f"trace: {missing}: error: No such file or directory"
+    assert r.returncode == 2 and r.stderr.strip() == f"{missing}: error: cannot read: No such file or directory"
     r = _decode_cli(tmp_path)
-    assert r.returncode == 2 and r.stderr.strip() == f"trace: {tmp_path}: error: Is a directory"
+    assert r.returncode == 2 and r.stderr.strip() == f"{tmp_path}: error: cannot read: Is a directory"
 
 
 def test_a_binary_file_names_the_file_and_line(tmp_path):

@@ -307,10 +307,9 @@ class TraceError(ValueError):
         self.source, self.line, self.message = source, line, message
 
     def report(self) -> str:
-        """The one line the decoder prints: FILE:LINE: error: ... (trace: FILE: error: ... without a line)."""
-        if self.line is None:
-            return f"trace: {self.source}: error: {self.message}"
-        return f"{self.source}:{self.line}: error: {self.message}"
+        """The one line the decoder prints, as the other commands do: FILE:LINE: error: ... (FILE: error: ...)."""
+        where = self.source if self.line is None else f"{self.source}:{self.line}"
+        return f"{where}: error: {self.message}"
 
 
 def read_records(lines: Iterable[str | bytes], source: str = "<trace>") -> Iterable[tuple[int, dict]]:
@@ -362,7 +361,7 @@ def decode_trace(source, model: RobotModel | None = None) -> TraceDecoder:
                 for number, rec in read_records(fh, name):
                     decoder.feed(rec, number)
         except OSError as exc:
-            raise TraceError(name, None, exc.strerror or str(exc)) from None
+            raise TraceError(name, None, f"cannot read: {exc.strerror or exc}") from None
     else:
         for number, item in enumerate(source, 1):
             if isinstance(item, Transaction):
