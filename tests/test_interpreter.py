@@ -143,6 +143,12 @@ def test_subprograms_and_call_depth(model, kin):
     assert str(info.value).startswith("t.rasm:3: error: CALL: calls nested deeper than 64")
 
 
+def test_main_code_after_a_subprogram_runs(model, kin):
+    result, _, _ = run(".sub twice\n        MUL n, n, 2\n.endsub\n        MOV n, 3\n        CALL twice\n"
+                       "        CALL twice\n", model, kin)
+    assert result.halted and result.variables["n"] == 12 and result.instructions_executed == 8
+
+
 def test_step_budget_names_the_line(model, kin):
     with pytest.raises(UserError) as info:
         run("spin:\n        ADD x, 1\n        B spin\n", model, kin, step_budget=1000)

@@ -95,6 +95,34 @@ def test_subprograms_get_halt_and_ret(model):
     assert program.code[0][2] == 2
 
 
+def test_main_program_code_may_follow_and_surround_subprograms(model):
+    # the main program is the code outside .sub blocks wherever it stands; it is laid out first
+    src = """\
+.sub grab
+        GRIP CLOSE
+.endsub
+        MOVJ J(10, 0, 0, -90, 0)
+        CALL grab
+.sub lift
+        MOVJ J(10, 20, 0, -90, 0)
+.endsub
+again:  CALL lift
+        B again
+"""
+    assembly = assemble(src, model)
+    code = assembly.program.code
+    assert [isa.Op(r[0]).name for r in code] == ["MOVJ", "CALL", "CALL", "B", "GRIP", "RET", "MOVJ", "RET"]
+    assert code[1][2] == 4 and code[2][2] == 6 and code[3][2] == 2  # grab, lift, again
+    assert assembly.program.debug.lines == [4, 5, 9, 10, 2, 3, 7, 8]
+    assert not [w for w in assembly.warnings if "unreachable" in w.message]
+
+
+def test_main_program_before_subprograms_keeps_its_layout(model):
+    split = assemble("        MOV x, 1\n.sub s\n        MOV y, 2\n.endsub\n        MOV z, 3\n", model).program
+    assert [isa.Op(r[0]).name for r in split.code] == ["MOV", "MOV", "HALT", "MOV", "RET"]
+    assert split.debug.lines[2] == 5  # the end of the file: main went on after the subprogram
+
+
 BAD = """\
 .target far P(500, 0, 30, 90, 0)
         MOVJ J(0, 95, 0, -90, 0)

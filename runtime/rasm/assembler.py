@@ -117,7 +117,16 @@ class _Assembler:
         self.kin = kinematics
         self.filename = filename
         self.diags: list[Diagnostic] = []
-        self.code: list[_Pending] = []
+        # The main program and the subprograms are laid out apart, main first, so main code may also
+        # follow a .sub block. `code` and `pending_labels` are the region being written.
+        self.main_code: list[_Pending] = []
+        self.sub_code: list[_Pending] = []
+        self.code = self.main_code
+        self.main_pending: list[_Label] = []
+        self.sub_pending: list[_Label] = []
+        self.main_end: tuple[int, int] | None = None  # where main last gave way to a subprogram
+        self.main_grew = False  # main code (or a label) came since then
+        self.sub_labels: list[_Label] = []  # bound in the subprograms' code
         self.vars: dict[str, int] = {}
         self.var_sites: dict[str, tuple[int, int]] = {}
         self.declared: set[str] = set()  # named by .var: reading them unset is intended
@@ -125,7 +134,7 @@ class _Assembler:
         self.label_order: list[_Label] = []
         self.targets: dict[str, tuple[Constant, int, int]] = {}
         self.blocks: list[_Block] = []
-        self.pending_labels: list[_Label] = []  # bound to the next instruction
+        self.pending_labels = self.main_pending  # bound to the next instruction of the region
         self.in_sub: _Label | None = None
         self.strip = False
         self.source_name = filename
@@ -148,11 +157,17 @@ class _Assembler:
         p.line += self.line_offset
         for label in self.pending_labels:
             label.pc = len(self.code)
+            if self.code is self.sub_code:
+                self.sub_labels.append(label)  # moves behind the main program at the end
         self.pending_labels.clear()
         self.code.append(p)
+        if self.code is self.main_code:
+            self.main_grew = True
 
     def bind(self, label: _Label) -> None:
         self.pending_labels.append(label)
+        if self.pending_labels is self.main_pending:
+            self.main_grew = True
 
     def falls_through(self) -> bool:
         if self.pending_labels or not self.code:
@@ -548,7 +563,10 @@ class _Assembler:
             if len(ops) != 1 or len(ops[0].words) != 1 or ops[0].words[0].kind != "name":
                 self.error(ln, st.col, ".sub takes one name")
                 return
-            self.close_region(ln, st.col)
+            if self.in_sub is not None:  # the previous subprogram ends here, .endsub or not
+                self.close_sub(ln, st.col)
+            else:
+                self.leave_main(ln, st.col)
             word = ops[0].words[0]
             label = self.define_label(word.text, ln, word.col, is_sub=True)
             self.in_sub = label or _Label(word.text)
@@ -558,7 +576,8 @@ class _Assembler:
             if self.in_sub is None:
                 self.error(ln, st.col, ".endsub without .sub")
                 return
-            self.close_region(ln, st.col)
+            self.close_sub(ln, st.col)
+            self.code, self.pending_labels = self.main_code, self.main_pending
         elif name == ".line":
             w = ops[0].words[0] if len(ops) == 1 and len(ops[0].words) == 1 else None
             if w is None or w.kind != "number" or not w.value.is_integer() or not 0 <= w.value <= 0xFFFFFFFF:
@@ -575,17 +594,47 @@ class _Assembler:
         else:
             self.error(ln, st.col, f"unknown directive '{st.name}' (known: {', '.join(isa.DIRECTIVES)})")
 
-    def close_region(self, ln: int, col: int, at_end: bool = False) -> None:
-        """End the main program or a subprogram: close it with HALT/RET if it could run on."""
+    def close_blocks(self, ln: int, at_end: bool) -> None:
+        """IF and LOOP blocks end within their region: report the ones still open."""
         for block in self.blocks:
             closer = "ENDIF" if block.kind == "IF" else "ENDLOOP"
             where = "at the end of the file" if at_end else f"before the subprogram on line {ln}"
             self.error(block.line, block.col, f"{block.kind} without {closer} {where}")
         self.blocks.clear()
+
+    def leave_main(self, ln: int, col: int) -> None:
+        """A subprogram starts: the main program pauses here (it may go on after the .endsub)."""
+        self.close_blocks(ln, at_end=False)
+        if self.main_grew or self.main_end is None:
+            self.main_end, self.main_grew = (ln + self.line_offset, col), False
+        self.code, self.pending_labels = self.sub_code, self.sub_pending
+
+    def close_sub(self, ln: int, col: int, at_end: bool = False) -> None:
+        """End a subprogram: RET if it could run on."""
+        self.close_blocks(ln, at_end)
         if self.falls_through():
-            op = Op.RET if self.in_sub is not None else Op.HALT
-            self.emit(_Pending(op, ln, col, implicit=True))
+            self.emit(_Pending(Op.RET, ln, col, implicit=True))
         self.in_sub = None
+
+    def finish(self, ln: int) -> None:
+        """End of the file: close what is open, end the main program with HALT if it could run on, and lay
+        out the code, the main program first and then the subprograms."""
+        if self.in_sub is not None:
+            self.close_sub(ln, 1, at_end=True)
+        else:
+            self.close_blocks(ln, at_end=True)
+        self.code, self.pending_labels = self.main_code, self.main_pending
+        if self.falls_through():  # the HALT sits where main last gave way, or at the end of the file
+            if self.main_end is not None and not self.main_grew:
+                line, col = self.main_end
+            else:
+                line, col = ln + self.line_offset, 1
+            saved, self.line_offset = self.line_offset, 0  # `line` is counted with .line already
+            self.emit(_Pending(Op.HALT, line, col, implicit=True))
+            self.line_offset = saved
+        for label in self.sub_labels:
+            label.pc += len(self.main_code)
+        self.code = self.main_code + self.sub_code
 
 
 def _collect_names(lines: list[Line]) -> set[str]:
@@ -614,7 +663,7 @@ def assemble(source: str, model: RobotModel, kinematics=None, filename: str = "<
     asm.all_names = _collect_names(parsed.lines)
     for ln in parsed.lines:
         asm.line(ln)
-    asm.close_region(max(len(source_lines), 1), 1, at_end=True)
+    asm.finish(max(len(source_lines), 1))
     program = _pass2(asm)
     errors = [d for d in asm.diags if d.severity == "error"]
     warnings = [d for d in asm.diags if d.severity == "warning"]
