@@ -109,3 +109,11 @@ def test_not_json_names_the_file_and_line(tmp_path):
     path.write_text('{"t": 0, "op": "read_byte", "reg": null, "data": []}\nnot json\n')
     r = _decode_cli(path)
     assert r.returncode == 2 and r.stderr.startswith(f"{path}:2: error: not JSON: ")
+
+
+def test_a_file_with_an_endless_line_is_refused_at_once(tmp_path):
+    from runtime.motor import trace
+    endless = tmp_path / "zeros.jsonl"
+    endless.write_bytes(b"\0" * (trace.MAX_LINE_BYTES * 3))  # as /dev/zero, which has no line end at all
+    r = _decode_cli(endless)
+    assert r.returncode == 2 and r.stderr.strip() == f"{endless}:1: error: not a bus trace: a line longer than 64 KiB"

@@ -358,7 +358,7 @@ def decode_trace(source, model: RobotModel | None = None) -> TraceDecoder:
         name = os.fsdecode(source)
         try:
             with open(source, "rb") as fh:
-                for number, rec in read_records(fh, name):
+                for number, rec in read_records(_bounded_lines(fh, name), name):
                     decoder.feed(rec, number)
         except OSError as exc:
             raise TraceError(name, None, f"cannot read: {exc.strerror or exc}") from None
@@ -370,6 +370,17 @@ def decode_trace(source, model: RobotModel | None = None) -> TraceDecoder:
                 item = json.loads(item)
             decoder.feed(item, number)
     return decoder
+
+
+MAX_LINE_BYTES = 64 * 1024  # a transaction is about a hundred bytes; /dev/zero is one endless line
+
+
+def _bounded_lines(fh, name: str) -> Iterable[bytes]:
+    """The file's lines, refusing one longer than any transaction could be (before reading all of it)."""
+    for number, line in enumerate(iter(lambda: fh.readline(MAX_LINE_BYTES + 1), b""), 1):
+        if len(line) > MAX_LINE_BYTES and not line.endswith(b"\n"):
+            raise TraceError(name, number, f"not a bus trace: a line longer than {MAX_LINE_BYTES // 1024} KiB")
+        yield line
 
 
 def decode_moves(source, model: RobotModel | None = None) -> list[DecodedMove]:
