@@ -117,3 +117,22 @@ def test_a_file_with_an_endless_line_is_refused_at_once(tmp_path):
     endless.write_bytes(b"\0" * (trace.MAX_LINE_BYTES * 3))  # as /dev/zero, which has no line end at all
     r = _decode_cli(endless)
     assert r.returncode == 2 and r.stderr.strip() == f"{endless}:1: error: not a bus trace: a line longer than 64 KiB"
+
+
+@pytest.mark.parametrize("record, finding", [
+    ({"op": "write_byte_data", "reg": 6, "data": [200]}, "buzzer value 200: the board takes 0 (off), 1..50"),
+    ({"op": "write_block", "reg": 99, "data": [1, 2]}, "write_block to register 0x63, which the board does not have"),
+    ({"op": "write_block", "reg": 0x17, "data": [7, 208, 0, 100]}, "write_block to register 0x17, which the board does not have"),  # servo 7
+])
+def test_writes_the_board_cannot_take_are_findings(tmp_path, record, finding):
+    path = tmp_path / "t.jsonl"
+    path.write_text(json.dumps({"t": 0.0, **record}) + "\n")
+    r = _decode_cli(path)
+    assert r.returncode == 1 and f"{path}:1: error: {finding}" in r.stderr, r.stderr
+
+
+def test_the_buzzer_values_the_board_takes_are_not_findings(tmp_path):
+    path = tmp_path / "t.jsonl"
+    path.write_text("".join(json.dumps({"t": 0.0, "op": "write_byte_data", "reg": 6, "data": [v]}) + "\n"
+                            for v in (0, 1, 50, 255)))
+    assert _decode_cli(path).returncode == 0

@@ -259,6 +259,12 @@ class TraceDecoder:
         if known is None:
             if reg == R.RESET.address:
                 return f"{op} to register 0x{reg:02X} (reset), which hangs the board"
+            if reg == R.BUZZER.address and data and not (0 <= data[0] <= R.BUZZER_MAX_TENTHS
+                                                          or data[0] == R.BUZZER_CONTINUOUS):
+                return (f"buzzer value {data[0]}: the board takes 0 (off), 1..{R.BUZZER_MAX_TENTHS} "
+                        f"(tenths of a second) or 0x{R.BUZZER_CONTINUOUS:02X} (continuous)")
+            if reg not in R.BY_ADDRESS and R.servo_of_register(reg, R.READ_POS_BASE) is None:
+                return f"{op} to register 0x{reg:02X}, which the board does not have"
             return None
         name = known.name if servo_id is None else f"{known.name} of servo {servo_id}"
         if op != "write_block":
