@@ -122,7 +122,8 @@ def test_a_file_with_an_endless_line_is_refused_at_once(tmp_path):
 @pytest.mark.parametrize("record, finding", [
     ({"op": "write_byte_data", "reg": 6, "data": [200]}, "buzzer value 200: the board takes 0 (off), 1..50"),
     ({"op": "write_block", "reg": 99, "data": [1, 2]}, "write_block to register 0x63, which the board does not have"),
-    ({"op": "write_block", "reg": 0x17, "data": [7, 208, 0, 100]}, "write_block to register 0x17, which the board does not have"),  # servo 7
+    ({"op": "write_block", "reg": 0x17, "data": [7, 208, 0, 100]},  # a move to servo 7
+     "write_block to register 0x17, which the board does not have"),
 ])
 def test_writes_the_board_cannot_take_are_findings(tmp_path, record, finding):
     path = tmp_path / "t.jsonl"
