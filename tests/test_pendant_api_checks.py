@@ -143,3 +143,27 @@ def test_while_a_stop_is_under_way_the_state_says_stopping(session):
     assert not session.wait_stopped(0.05)
     release.set()
     assert session.wait_stopped(2.0) and session.snapshot()["state"] == "idle"
+
+
+def test_a_move_with_nothing_to_move_is_refused(client, session):
+    r = client.post("/api/move", json={})
+    assert r.status_code == 400 and '"axis"' in r.json()["error"] and '"joints"' in r.json()["error"]
+    assert session.state == "idle"
+
+
+def test_the_targets_cannot_change_while_a_program_runs(session, client, tmp_path):
+    for _ in range(2):
+        assert client.post("/api/targets", json={}).status_code == 200
+    before = (tmp_path / "targets.json").read_bytes()
+    run_wave(session, client)
+    first = session.store.list()[0].name
+    answers = [client.patch(f"/api/targets/{first}", json={"name": "renamed"}), client.delete(f"/api/targets/{first}"),
+               client.post("/api/targets/order", json={"order": [t.name for t in reversed(session.store.list())]})]
+    assert [a.status_code for a in answers] == [409, 409, 409]
+    assert all("stop it before changing the targets" in a.json()["error"] for a in answers)
+    assert (tmp_path / "targets.json").read_bytes() == before
+
+
+def test_an_upload_that_is_not_a_program_says_so_once(client):
+    r = client.post("/api/program?name=junk.rbin", content=b"junk")
+    assert r.status_code == 400 and r.json()["error"].startswith("not a RASM binary"), r.json()

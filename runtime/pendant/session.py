@@ -345,13 +345,13 @@ class Session:
     def save_program(self, name: str) -> dict:
         """Write the targets as <name>.rasm, assemble it to <name>.rbin, and load it."""
         check_name(name, what="program name")
-        self._refuse_while_running("stop it before saving the targets as a program")
+        self.refuse_while_running("stop it before saving the targets as a program")
         source = to_rasm(self.store.list(), name, self.model)
         rasm_path, rbin_path = self.programs_dir / f"{name}.rasm", self.programs_dir / f"{name}.rbin"
         data = assemble_source(source, str(rasm_path), self.model)
         from ..cliutil import write_outputs
         with self._lock:  # a program started meanwhile must not see its files replaced
-            self._refuse_while_running("stop it before saving the targets as a program")
+            self.refuse_while_running("stop it before saving the targets as a program")
             try:
                 self.programs_dir.mkdir(parents=True, exist_ok=True)
             except OSError as exc:
@@ -365,13 +365,13 @@ class Session:
         from ..rasm.binary import load_program
         program = load_program(bytes(data), self.model)
         with self._lock:
-            self._refuse_while_running("stop it before loading another")
+            self.refuse_while_running("stop it before loading another")
             self.program, self.program_name, self.program_runs = program, name, 0
             self.reason = f"loaded {name}: confirm to run"
         code = getattr(program, "code", None)
         return {"name": name, "instructions": len(code) if code is not None else None}
 
-    def _refuse_while_running(self, what_to_do: str) -> None:
+    def refuse_while_running(self, what_to_do: str) -> None:
         with self._lock:
             if self.state == RUNNING and self.mode == AUTOMATIC:
                 raise Busy(f"a program is running: {what_to_do}")

@@ -116,6 +116,7 @@ def create_app(session: Session, token: str | None = None, loopback_hosts: set[s
 
     async def target(request: Request) -> Response:
         name = request.path_params["name"]
+        session.refuse_while_running("stop it before changing the targets")
         if request.method == "DELETE":
             session.store.delete(name)
         else:
@@ -124,6 +125,7 @@ def create_app(session: Session, token: str | None = None, loopback_hosts: set[s
         return JSONResponse({"targets": _targets(session)})
 
     async def reorder(request: Request) -> Response:
+        session.refuse_while_running("stop it before changing the targets")
         session.store.reorder((await _json(request)).texts("order"))
         return JSONResponse({"targets": _targets(session)})
 
@@ -188,7 +190,7 @@ def create_app(session: Session, token: str | None = None, loopback_hosts: set[s
                 try:
                     _dispatch(session, client, _socket_message(event))
                 except REFUSED as exc:  # a bad message is answered; the connection stays
-                    await ws.send_json({"type": "error", "error": str(exc)})
+                    await ws.send_json({"type": "error", "error": _error_text(exc)})
         except (WebSocketDisconnect, RuntimeError):
             pass
         finally:
@@ -197,7 +199,7 @@ def create_app(session: Session, token: str | None = None, loopback_hosts: set[s
 
     async def refused(request: Request, exc: Exception) -> Response:
         status = 409 if isinstance(exc, Busy) else 400
-        return JSONResponse({"error": str(exc)}, status_code=status)
+        return JSONResponse({"error": _error_text(exc)}, status_code=status)
 
     routes = [
         Route("/", index),
@@ -234,6 +236,8 @@ def _dispatch(session: Session, client: str, message: Fields) -> None:
     elif kind == "move" and message.has("axis"):
         session.move_axis(client, message.integer("axis"), message.number("value"))
     elif kind == "move":
+        if not (message.has("joints") or message.has("gripper")):
+            raise BadRequest('a move needs "axis" and "value", or "joints" and/or "gripper"')
         session.move_to(client, message.numbers("joints", default=None), message.number("gripper", default=None))
     elif kind == "reset":
         session.reset_fault()
@@ -273,3 +277,8 @@ def _socket_message(event: dict) -> Fields:
     except (ValueError, RecursionError):
         raise BadRequest("the socket message is not valid JSON") from None
     return Fields(message, "a socket message")
+
+
+def _error_text(exc: Exception) -> str:
+    """The message for the page: a UserError without a file is its message alone (no "error: " prefix)."""
+    return exc.message if isinstance(exc, UserError) and exc.file is None else str(exc)
