@@ -370,7 +370,7 @@ REGRESSIONS = [
     # .line near 2**32: the next instruction's line did not fit the debug map (struct.error from encode)
     (".line 4294967295\nHALT\nHALT", "is beyond 4294967295"),
     # the board takes 0..50 tenths of a second: 51..255 assembled, then the run stopped at the instruction
-    ("IO SET BUZZER, 51", "bad value 51 for signal 2"),
+    ("IO SET BUZZER, 51", "bad value 51 for BUZZER: it takes 0 (off) to 50"),
 ]
 
 

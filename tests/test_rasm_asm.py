@@ -254,3 +254,14 @@ def test_a_variable_read_but_never_set_is_warned_with_a_suggestion(model):
     text = [w.format("t.rasm", ["GRIP CLSOE"]) for w in warned]
     assert len(warned) == 1 and "'CLSOE' is read but never set" in text[0] and "did you mean CLOSE" in text[0]
     assert text[0].startswith("t.rasm:1:6: warning")
+
+
+@pytest.mark.parametrize("line, message", [
+    ("IO SET BUZZER, 100", "bad value 100 for BUZZER: it takes 0 (off) to 50 (tenths of a second)"),
+    ("IO SET LED, -1", "bad value -1 for LED: it takes a colour 0x000000..0xFFFFFF"),
+    ("IO WAIT IN0, 3", "bad value 3 for IN0: it takes 0 or 1"),
+])
+def test_io_values_outside_what_the_signal_takes_name_it_and_its_range(model, line, message):
+    with pytest.raises(AssemblyError) as info:
+        assemble(line + "\nHALT\n", model)
+    assert f"<input>:1:" in str(info.value) and message in str(info.value)

@@ -443,11 +443,15 @@ class _Assembler:
         return number
 
     def check_signal_value(self, ln: int, word: Word, signal: int, value: float, mode: int) -> None:
-        ok = value.is_integer() and (
-            value in (0, 1) if signal == isa.SIGNAL_NAMES["GRIPPER"] or mode == IOMode.WAIT else
-            0 <= value <= 0xFFFFFF if signal == isa.SIGNAL_NAMES["LED"] else 0 <= value <= BUZZER_MAX_TENTHS)
-        if not ok:
-            self.error(ln, word.col, f"bad value {word.text} for signal {signal} (see the signal table)")
+        if mode == IOMode.WAIT or signal == isa.SIGNAL_NAMES["GRIPPER"]:
+            low, high, takes = 0, 1, "0 or 1"
+        elif signal == isa.SIGNAL_NAMES["LED"]:
+            low, high, takes = 0, 0xFFFFFF, "a colour 0x000000..0xFFFFFF"
+        else:
+            low, high, takes = 0, BUZZER_MAX_TENTHS, f"0 (off) to {BUZZER_MAX_TENTHS} (tenths of a second)"
+        if not (value.is_integer() and low <= value <= high):
+            name = next((n for n, number in isa.SIGNAL_NAMES.items() if number == signal), str(signal))
+            self.error(ln, word.col, f"bad value {word.text} for {name}: it takes {takes}")
 
     # ------------------------------------------------------------ sugar
     def sugar(self, ln: int, st: Statement, name: str) -> None:
