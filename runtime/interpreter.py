@@ -404,6 +404,8 @@ def _track(it, pc, variant, x, y, z):
     def run():
         if it.vision is None:
             raise _RuntimeProblem("TRACK needs the camera, and no vision port is attached")
+        if follow and not 0 < mem[y] < math.inf:
+            raise _RuntimeProblem(f"TRACK FOLLOW needs a time above 0 ms, not {mem[y]:g}")
         result = it.vision.follow(colour, mem[y], True) if follow else it.vision.find(colour)
         mem[x:x + 5] = [1.0 if result.found else 0.0, float(result.x), float(result.y), float(result.area),
                         1.0 if result.centred else 0.0]

@@ -216,7 +216,8 @@ def rasm_programs(draw, model, kin, max_statements: int = 25, motion_only: bool 
             names.tracks += 1
             colour = draw(st.sampled_from(isa.COLORS))
             if draw(st.booleans()):
-                return f"{mn} FOLLOW {colour}, k{names.tracks}, {value()}"
+                ms = draw(st.one_of(st.sampled_from(names.vars), st.floats(1, 5000).map(lambda v: f"{v:.1f}")))
+                return f"{mn} FOLLOW {colour}, k{names.tracks}, {ms}"  # a literal time must be above 0
             return f"{mn} FIND {colour}, k{names.tracks}"
         operands = []
         roles = [role for role, _ in spec.operands]

@@ -242,6 +242,9 @@ def test_track_writes_its_variables(model, kin):
     with pytest.raises(UserError) as info:
         run("        TRACK FIND red, obj\n", model, kin)
     assert "no vision port" in str(info.value)
+    with pytest.raises(UserError) as info:  # a time from a variable is checked when the follow starts
+        run("        MOV t, -5\n        TRACK FOLLOW red, f, t\n", model, kin, vision=Vision())
+    assert str(info.value) == "t.rasm:2: error: TRACK: TRACK FOLLOW needs a time above 0 ms, not -5"
 
 
 SAMPLES = sorted((ROOT / "samples").glob("*.rasm"))

@@ -265,3 +265,11 @@ def test_io_values_outside_what_the_signal_takes_name_it_and_its_range(model, li
     with pytest.raises(AssemblyError) as info:
         assemble(line + "\nHALT\n", model)
     assert f"<input>:1:" in str(info.value) and message in str(info.value)
+
+
+@pytest.mark.parametrize("ms", ["0", "-1"])
+def test_track_follow_needs_a_time_above_zero(model, ms):
+    with pytest.raises(AssemblyError) as info:
+        assemble(f"TRACK FOLLOW red, v, {ms}\nHALT\n", model)
+    assert f"<input>:1:22: error: a follow time must be above 0 ms, not {ms}" in str(info.value)
+    assemble("WAIT 0\nHALT\n", model)  # WAIT 0 still means: pause until the operator continues

@@ -377,7 +377,10 @@ class _Assembler:
         return self.target(words[0], ln)
 
     def read_value(self, ln: int, words: list[Word], p: _Pending, o: isa.OperandSpec):
-        return self.value(words[0], ln)
+        value = self.value(words[0], ln)
+        if p.op is Op.TRACK and value and value[0] == "num" and not value[1] > 0:  # (WAIT 0 pauses)
+            self.error(ln, words[0].col, f"a follow time must be above 0 ms, not {words[0].text}")
+        return value
 
     def read_angle(self, ln: int, words: list[Word], p: _Pending, o: isa.OperandSpec):
         value, g = self.value(words[0], ln), self.model.gripper
