@@ -108,7 +108,8 @@ def read_text(text: str, file: str = "<input>") -> Program:
         try:
             trees = {1: ast.parse(text, filename=file)}
         except SyntaxError as exc:
-            raise UserError(f"not a RoboDK program (invalid Python: {exc.msg})", file=file, line=exc.lineno,
+            reason = exc.msg.split(";")[0]  # Python's advice after the ';' is not for our users
+            raise UserError(f"not a RoboDK program (invalid Python: {reason})", file=file, line=exc.lineno,
                             exit_code=EXIT_USAGE) from None
         except (ValueError, RecursionError, MemoryError) as exc:
             raise UserError(f"not a RoboDK program ({type(exc).__name__}: {exc})", file=file,
@@ -180,7 +181,15 @@ class _Reader:
         self._dispatch(member, dict(zip(params, values)), line)
 
     def _slow_line(self, line: int) -> None:
-        for stmt in robodk_lines.parse_run(self.lines, line, line, self.file).body:
+        try:
+            tree = robodk_lines.parse_run(self.lines, line, line, self.file)
+        except SyntaxError as exc:  # Python's own limits, e.g. an integer of more than 4300 digits
+            self._add(Unsupported(f"cannot read this line: {exc.msg.split(';')[0]}", ERROR, line))
+            return
+        except (ValueError, RecursionError, MemoryError) as exc:
+            self._add(Unsupported(f"cannot read this line ({type(exc).__name__})", ERROR, line))
+            return
+        for stmt in tree.body:
             self._stmt(stmt)
 
     def _text(self, line: int) -> str:

@@ -220,6 +220,8 @@ REGRESSIONS = [
     "r.setDO(2,100)",
     # joints far beyond the limits: the path check sampled a degree at a time (1e39: ValueError from numpy)
     "r.MoveJ(None,[1e39,0,0,-90,0],None)",
+    # an integer of more than 4300 digits in a pose: Python's parser refuses it (SyntaxError, an internal error)
+    "r.MoveJ(p(93.5,1" + "0" * 5000 + ",261,54.9,-70.3,-75.4),[54.9,55.4,2.7,-128.5,-75.4],None)",
 ]
 
 
