@@ -233,6 +233,18 @@ def test_loader_names_the_file(tmp_path, good, model):
     assert str(info.value).startswith(f"{path}: error: truncated")
 
 
+@pytest.mark.parametrize("text, hint", [
+    ('{"op": "MOVJ", "line": 3, "joints_deg": [0, 0, 0, -90, 0], "gripper_deg": 30}\n' * 3, "it is JSON"),
+    ("        MOVJ J(0, 0, 0, -90, 0)\n        HALT\n" * 3, "it looks like RASM source"),
+])
+def test_loader_says_what_a_text_file_given_as_a_program_looks_like(tmp_path, model, text, hint):
+    path = tmp_path / "job.rbin"
+    path.write_text(text)
+    with pytest.raises(UserError) as info:
+        load_program(path, model)
+    assert str(info.value).startswith(f"{path}: error: not a RASM binary (bad magic); {hint}")
+
+
 def test_verifier_refuses_a_forged_jump(good, model):
     program = load_program(good, model)
     program.code[0] = (int(isa.Op.B), 0, 999, 0, 0)

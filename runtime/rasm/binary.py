@@ -177,7 +177,10 @@ def _load(data: bytes, model: RobotModel) -> LoadedProgram:
         raise _Bad(f"truncated: {len(data)} bytes, the header alone takes {HEADER_SIZE}")
     magic, version, flags, fingerprint, n, k, m, v, d, crc = HEADER.unpack_from(data)
     if magic != isa.MAGIC:
-        hint = "; it looks like RASM source: assemble it with `rasm asm`" if _looks_like_text(data) else ""
+        hint = ""
+        if _looks_like_text(data):
+            hint = ("; it is JSON (a trace or a target list?), not a program" if data.lstrip()[:1] in (b"{", b"[")
+                    else "; it looks like RASM source: assemble it with `rasm asm`")
         raise _Bad(f"not a RASM binary (bad magic){hint}")
     if version != isa.FORMAT_VERSION:
         raise _Bad(f"format version {version}, this runtime reads version {isa.FORMAT_VERSION}: "
