@@ -285,3 +285,10 @@ def test_track_follow_needs_a_time_above_zero(model, ms):
         assemble(f"TRACK FOLLOW red, v, {ms}\nHALT\n", model)
     assert f"<input>:1:22: error: a follow time must be above 0 ms, not {ms}" in str(info.value)
     assemble("WAIT 0\nHALT\n", model)  # WAIT 0 still means: pause until the operator continues
+
+
+def test_a_nested_sub_is_explained_where_it_shows(model):
+    with pytest.raises(AssemblyError) as info:
+        assemble(".sub a\n.sub b\n  MOV x, 1\n.endsub\n.endsub\nCALL a\nCALL b\n", model)
+    assert "<input>:5:1: error: .endsub without .sub: subprograms do not nest (the .sub on line 2 ended 'a')" \
+        in str(info.value)

@@ -127,6 +127,7 @@ class _Assembler:
         self.main_end: tuple[int, int] | None = None  # where main last gave way to a subprogram
         self.main_grew = False  # main code (or a label) came since then
         self.sub_labels: list[_Label] = []  # bound in the subprograms' code
+        self.ended_by_sub: tuple[int, str | None] | None = None  # a .sub that closed the one before it
         self.vars: dict[str, int] = {}
         self.var_sites: dict[str, tuple[int, int]] = {}
         self.declared: set[str] = set()  # named by .var: reading them unset is intended
@@ -571,6 +572,7 @@ class _Assembler:
                 self.error(ln, st.col, ".sub takes one name")
                 return
             if self.in_sub is not None:  # the previous subprogram ends here, .endsub or not
+                self.ended_by_sub = (ln, self.in_sub.name)
                 self.close_sub(ln, st.col)
             else:
                 self.leave_main(ln, st.col)
@@ -581,7 +583,11 @@ class _Assembler:
             if ops:
                 self.error(ln, ops[0].col, ".endsub takes no operands")
             if self.in_sub is None:
-                self.error(ln, st.col, ".endsub without .sub")
+                hint = ""
+                if self.ended_by_sub is not None:
+                    hint = (f": subprograms do not nest (the .sub on line {self.ended_by_sub[0]} ended "
+                            f"'{self.ended_by_sub[1]}')")
+                self.error(ln, st.col, ".endsub without .sub" + hint)
                 return
             self.close_sub(ln, st.col)
             self.code, self.pending_labels = self.main_code, self.main_pending
@@ -612,6 +618,7 @@ class _Assembler:
     def leave_main(self, ln: int, col: int) -> None:
         """A subprogram starts: the main program pauses here (it may go on after the .endsub)."""
         self.close_blocks(ln, at_end=False)
+        self.ended_by_sub = None
         if self.main_grew or self.main_end is None:
             self.main_end, self.main_grew = (ln + self.line_offset, col), False
         self.code, self.pending_labels = self.sub_code, self.sub_pending
