@@ -105,3 +105,8 @@ def test_fk_writes_huge_angles_compactly(cmd):
     assert r.returncode == 0 and "nan" not in r.stdout.lower()
     assert "outside limits: joint1 1e+308 deg outside -90..90" in r.stdout
     assert max(len(line) for line in r.stdout.splitlines()) < 120
+
+
+def test_ik_of_a_point_far_beyond_reach_gives_its_distance(cmd):
+    r = cmd("armctl", "ik", "1e200", "0", "0")  # the squared distance overflows to inf
+    assert r.returncode == 1 and "wrist point 1e+200 mm from the shoulder" in r.stdout + r.stderr

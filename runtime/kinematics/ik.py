@@ -64,8 +64,9 @@ def _planar(geometry: ChainGeometry, reach: float, height: float, pitch: float):
     d2 = wu * wu + ww * ww
     c3 = (d2 - g.upper_arm_mm ** 2 - g.forearm_mm ** 2) / (2 * g.upper_arm_mm * g.forearm_mm)
     if c3 > 1 + STRAIGHT_TOL or c3 < -1 - STRAIGHT_TOL:
-        far = math.sqrt(d2)
-        return (f"out of reach: wrist point {far:.1f} mm from the shoulder, the arm reaches "
+        far = math.hypot(wu, ww)  # (d2 overflows for a point 1e200 mm away; hypot does not)
+        shown = f"{far:.1f}" if far < 1e9 else f"{far:.3g}"
+        return (f"out of reach: wrist point {shown} mm from the shoulder, the arm reaches "
                 f"{abs(g.upper_arm_mm - g.forearm_mm):.1f}..{g.upper_arm_mm + g.forearm_mm:.1f} mm")
     c3 = max(-1.0, min(1.0, c3))
     stretched = abs(abs(c3) - 1.0) < 1e-9
