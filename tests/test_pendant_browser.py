@@ -318,8 +318,13 @@ def test_a_refused_number_stays_on_screen_and_the_box_shows_the_real_value(page,
     assert message.is_visible() and "joint1 500" in message.text_content()
     assert page.locator("[data-testid=number-0]").input_value() == "5.0", "the box shows where the arm is"
     assert pendant.state()["joints"][0] == 5.0
-    page.click("[data-testid=record]")  # the next action clears it
+    before = len(pendant.request("/api/targets")["targets"])
+    page.click("[data-testid=record]")  # the next action clears it, and still lands where it was aimed
     page.wait_for_selector("[data-testid=message]", state="hidden")
+    deadline = time.monotonic() + 5
+    while len(pendant.request("/api/targets")["targets"]) == before and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert len(pendant.request("/api/targets")["targets"]) == before + 1, "the click recorded a target"
 
 
 def test_a_bad_program_upload_shows_why(page, pendant, tmp_path):
