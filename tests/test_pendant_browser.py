@@ -316,7 +316,8 @@ def test_a_refused_number_stays_on_screen_and_the_box_shows_the_real_value(page,
     time.sleep(0.5)  # ten state pushes later
     message = page.locator("[data-testid=message]")
     assert message.is_visible() and "joint1 500" in message.text_content()
-    assert page.locator("[data-testid=number-0]").input_value() == "5.0", "the box shows where the arm is"
+    page.wait_for_function("document.querySelector('[data-testid=number-0]').value === '5.0'",
+                           timeout=5000)  # the box shows where the arm is (on the next state push)
     assert pendant.state()["joints"][0] == 5.0
     before = len(pendant.request("/api/targets")["targets"])
     page.click("[data-testid=record]")  # the next action clears it, and still lands where it was aimed
