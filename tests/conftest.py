@@ -41,3 +41,13 @@ def run_cmd(*argv, input=None, timeout=120, cwd=None, env=None):
 @pytest.fixture
 def cmd():
     return run_cmd
+
+
+@pytest.fixture(scope="session")
+def sample_binary(tmp_path_factory) -> Path:
+    """samples/pick_and_place.rasm assembled once, for the tests that run a program."""
+    out = tmp_path_factory.mktemp("sample") / "pick.rbin"
+    r = subprocess.run([str(BIN / "rasm"), "asm", str(ROOT / "samples" / "pick_and_place.rasm"), "-o", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return out

@@ -16,12 +16,9 @@ from runtime.cliutil import new_file_mode
 SAMPLE = ROOT / "samples" / "pick_and_place.rasm"
 
 
-@pytest.fixture(scope="module")
-def binary(tmp_path_factory):
-    out = tmp_path_factory.mktemp("run") / "pick.rbin"
-    r = subprocess.run([str(BIN / "rasm"), "asm", str(SAMPLE), "-o", str(out)], capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    return out
+@pytest.fixture
+def binary(sample_binary):
+    return sample_binary
 
 
 

@@ -8,17 +8,12 @@ import subprocess
 
 import pytest
 
-from conftest import BIN, ROOT
-
-SAMPLE = ROOT / "samples" / "pick_and_place.rasm"
+from conftest import BIN
 
 
-@pytest.fixture(scope="module")
-def binary(tmp_path_factory):
-    out = tmp_path_factory.mktemp("outputs") / "job.rbin"
-    r = subprocess.run([str(BIN / "rasm"), "asm", str(SAMPLE), "-o", str(out)], capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    return out
+@pytest.fixture
+def binary(sample_binary):
+    return sample_binary
 
 
 def _assemble(tmp_path, name: str, source: str):
