@@ -63,7 +63,7 @@ def write_atomic(path: str | os.PathLike, data: bytes | str) -> None:
     try:
         os.replace(tmp, target)
     except BaseException:
-        os.unlink(tmp)
+        drop_staged(tmp)
         raise
 
 
@@ -91,10 +91,7 @@ def write_outputs(outputs: Sequence[tuple[str | os.PathLike, bytes | str]]) -> N
                 raise UserError(f"cannot write {target}: {exc.strerror or exc}", exit_code=EXIT_USAGE) from None
     finally:
         for tmp, _target in staged:
-            try:
-                os.unlink(tmp)
-            except FileNotFoundError:
-                pass
+            drop_staged(tmp)  # those renamed are gone already
 
 
 def write_output(path: str | os.PathLike, data: bytes | str) -> None:
@@ -102,16 +99,36 @@ def write_output(path: str | os.PathLike, data: bytes | str) -> None:
     write_outputs([(path, data)])
 
 
-def _stage(target: Path, payload: bytes) -> str:
+def open_staged(target: str | os.PathLike) -> tuple[int, str]:
+    """A new temporary file beside `target`, with the mode open() would give the target: (fd, its path).
+    Rename it over the target to put it in place, or drop_staged() it."""
+    target = Path(target)
     fd, tmp = tempfile.mkstemp(dir=target.parent or ".", prefix=f".{target.name}.", suffix=".tmp")
     try:
-        os.fchmod(fd, new_file_mode())
+        os.fchmod(fd, new_file_mode())  # mkstemp's 0600 would hide the output from other users
+    except BaseException:
+        os.close(fd)
+        drop_staged(tmp)
+        raise
+    return fd, tmp
+
+
+def drop_staged(tmp: str) -> None:
+    try:
+        os.unlink(tmp)
+    except FileNotFoundError:
+        pass
+
+
+def _stage(target: Path, payload: bytes) -> str:
+    fd, tmp = open_staged(target)
+    try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(payload)
             fh.flush()
             os.fsync(fh.fileno())
     except BaseException:
-        os.unlink(tmp)
+        drop_staged(tmp)
         raise
     return tmp
 

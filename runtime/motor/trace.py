@@ -16,13 +16,13 @@ from __future__ import annotations
 import json
 import os
 import sys
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Iterable
 
 from robot_description import RobotModel, load
 
+from ..cliutil import drop_staged, open_staged
 from ..robot import Clock
 from . import registers as R
 
@@ -54,16 +54,13 @@ class TraceFile:
     """
 
     def __init__(self, path: str | os.PathLike):
-        from ..cliutil import new_file_mode
-
         self.path = Path(path)
         if self.path.is_dir():
             raise IsADirectoryError(21, "it is a directory", str(self.path))
         try:
-            fd, self._tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".tmp")
+            fd, self._tmp = open_staged(self.path)
         except OSError as exc:
             raise type(exc)(exc.errno, exc.strerror, str(self.path)) from None
-        os.fchmod(fd, new_file_mode())
         self._fh: IO[str] | None = os.fdopen(fd, "w", buffering=1, encoding="utf-8")  # a line at a time
 
     def write(self, text: str) -> None:
@@ -86,7 +83,7 @@ class TraceFile:
             fh.close()
             os.replace(self._tmp, self.path)
         except BaseException:
-            _unlink(self._tmp)
+            drop_staged(self._tmp)
             raise
 
     def discard(self) -> None:
@@ -95,16 +92,9 @@ class TraceFile:
             return
         fh, self._fh = self._fh, None
         fh.close()
-        _unlink(self._tmp)
+        drop_staged(self._tmp)
 
     close = commit  # a stream's owner that closes it keeps what it wrote
-
-
-def _unlink(path: str) -> None:
-    try:
-        os.unlink(path)
-    except FileNotFoundError:
-        pass
 
 
 class TracingBus:
