@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -14,18 +13,14 @@ from pathlib import Path
 
 import pytest
 
+from processes import free_port
+
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
 
 
-def _free_port(host: str) -> int:
-    with socket.socket() as s:
-        s.bind((host, 0))
-        return s.getsockname()[1]
-
-
 def _start(tmp_path: Path, host: str, *extra: str) -> tuple[subprocess.Popen, int, list[str]]:
-    port = _free_port(host)
+    port = free_port(host)
     argv = [str(BIN / "armctl"), "pendant", "--sim", "--host", host, "--port", str(port),
             "--data-dir", str(tmp_path), *extra]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)

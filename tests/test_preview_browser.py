@@ -9,11 +9,9 @@ from __future__ import annotations
 import io
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,6 +23,7 @@ from runtime.rasm.binary import load_program
 from runtime.robot import Speed, VirtualClock
 
 from conftest import ROOT
+from processes import assert_gone, descendants, free_port, port_open
 
 pytestmark = pytest.mark.browser
 
@@ -185,35 +184,8 @@ def test_failed_targets_and_segments_are_drawn_red(page, model, tmp_path):
 
 
 # --------------------------------------------------------------------------- the live viewer
-def _children(pid: int) -> list[int]:
-    out = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                stat = (entry / "stat").read_text()
-            except OSError:
-                continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
-                out.append(int(entry.name))
-    return out
-
-
-def _alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"
-
-
-def _port_open(port: int) -> bool:
-    with socket.socket() as s:
-        s.settimeout(0.5)
-        return s.connect_ex(("127.0.0.1", port)) == 0
-
-
 def test_served_preview_plays_and_sigterm_leaves_no_server(page, model, sample_trajectory, tmp_path):
-    port = _free_port()
+    port = free_port()
     proc = subprocess.Popen([sys.executable, "-m", "postproc.preview", str(SAMPLE), "--port", str(port)],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -221,7 +193,7 @@ def test_served_preview_plays_and_sigterm_leaves_no_server(page, model, sample_t
         assert line.startswith("preview: open http://127.0.0.1:"), line + proc.stderr.read()
         url = line.split()[2]
         assert url == f"http://127.0.0.1:{port}/static/"
-        servers = _children(proc.pid)
+        servers = descendants(proc.pid)
         assert servers, "the viewer server runs as a child process"
         open_preview(page, url)
         assert_tool_follows(page, model, sample_trajectory, seek_times(sample_trajectory, n=6))
@@ -233,17 +205,7 @@ def test_served_preview_plays_and_sigterm_leaves_no_server(page, model, sample_t
             proc.wait()
         proc.stdout.close()
         proc.stderr.close()
-    deadline = time.monotonic() + 5
-    while any(_alive(pid) for pid in servers) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert not any(_alive(pid) for pid in servers), "the viewer server outlived the preview"
-    assert not _port_open(port)
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    assert_gone(servers, port, "the viewer server outlived the preview")
 
 
 def wait_for_position(page, path, expected, timeout_s=5.0):
@@ -287,4 +249,4 @@ def test_live_view_follows_a_moving_gate(browser, page, model, kin):
         server = view._served.server
     finally:
         view.close()
-    assert not server.running and not _port_open(server.port)
+    assert not server.running and not port_open(server.port)

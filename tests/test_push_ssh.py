@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from tests.conftest import BIN, ROOT, run_cmd
+from processes import free_port
 
 pytestmark = pytest.mark.ssh
 
@@ -26,16 +27,10 @@ def _keygen(path: Path) -> None:
     subprocess.run(["ssh-keygen", "-q", "-t", "ed25519", "-N", "", "-f", str(path)], check=True)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 class Server:
     def __init__(self, root: Path, host_key: Path):
         self.root = root
-        self.port = _free_port()
+        self.port = free_port()
         self.host_key = host_key
         config = root / "sshd_config"
         config.write_text("\n".join([
@@ -231,7 +226,7 @@ def test_bad_arguments(sshd, job, known, tmp_path):
     assert r.returncode == 2 and "--run" in r.stderr
     r = push(sshd, job, known_hosts=known, remote_dir=tmp_path / "r")
     assert r.returncode == 0
-    r = run_cmd("armctl", "push", job, f"nobody@127.0.0.1:{_free_port()}", "--known-hosts", known)
+    r = run_cmd("armctl", "push", job, f"nobody@127.0.0.1:{free_port()}", "--known-hosts", known)
     assert r.returncode == 255 and "cannot connect" in r.stderr
 
 

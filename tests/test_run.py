@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from conftest import BIN, ROOT
+from processes import free_port
 from runtime.cliutil import new_file_mode
 
 SAMPLE = ROOT / "samples" / "pick_and_place.rasm"
@@ -94,15 +95,9 @@ def test_sigint_holds_the_pose_and_keeps_the_trace(binary, tmp_path):
     assert trace.stat().st_mode & 0o777 == new_file_mode()
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def test_view_serves_the_live_arm_and_leaves_no_server(binary):
     pytest.importorskip("meshcat")
-    port = _free_port()
+    port = free_port()
     proc = subprocess.Popen([str(BIN / "armctl"), "run", str(binary), "--sim", "--view", "--view-port", str(port)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
