@@ -6,7 +6,6 @@ and nothing else: no other exception, no hang. The regression cases are inputs t
 """
 from __future__ import annotations
 
-import math
 import os
 import re
 import time
@@ -108,15 +107,22 @@ def _joints_text(draw, model) -> str:
 _SAFE_TEXTS: list[tuple[str, str]] = []
 
 
+def safe_joints(model, kin, seed: int, decimals: int):
+    """Endless random joint vectors the arm may take (limits, table plane, base), rounded to `decimals`."""
+    from runtime.motion.checks import pose_problems
+    rng = np.random.default_rng(seed)
+    while True:
+        q = np.round(rng.uniform(model.lower_deg, model.upper_deg), decimals)
+        if not pose_problems(kin, q):
+            yield q
+
+
 def safe_target_texts(model, kin) -> list[tuple[str, str]]:
     """(J(...), P(...)) pairs of poses the arm may take (limits, table plane, base), so that runs get far."""
     if not _SAFE_TEXTS:
-        from runtime.motion.checks import pose_problems
-        rng = np.random.default_rng(23)
-        while len(_SAFE_TEXTS) < 30:
-            q = np.round(rng.uniform(model.lower_deg, model.upper_deg), 3)
-            if pose_problems(kin, q):
-                continue
+        for q in safe_joints(model, kin, seed=23, decimals=3):
+            if len(_SAFE_TEXTS) >= 30:
+                break
             x, y, z = kin.fk(q)[:3, 3]
             ik = kin.ik_pose(kin.fk(q))
             pose = f"P({x:.3f}, {y:.3f}, {z:.3f}, {ik.pitch_deg:.3f}, {ik.roll_deg:.3f})"

@@ -11,7 +11,6 @@ import re
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -19,7 +18,7 @@ from hypothesis import strategies as st
 from postproc import convert, robodk_reader
 from runtime.errors import UserError
 from runtime.rasm.assembler import AssemblyError, assemble
-from test_hardening_rasm import BUDGET_S, examples
+from test_hardening_rasm import BUDGET_S, examples, safe_joints
 
 HEAD = ('from RASM_Dofbot5 import *\n'
         'r = RobotPost(r"""RASM_Dofbot5""",r"""Dofbot 5-axis""",5)\n'
@@ -66,12 +65,9 @@ def safe_targets(model, kin) -> list[tuple]:
     """(joints, p(...) text) of poses the arm may take: within the limits, above the table, clear of the base."""
     if not _SAFE:
         from postproc import poses
-        from runtime.motion.checks import pose_problems
-        rng = np.random.default_rng(5)
-        while len(_SAFE) < 30:
-            q = np.round(rng.uniform(model.lower_deg, model.upper_deg), 4)
-            if pose_problems(kin, q):
-                continue
+        for q in safe_joints(model, kin, seed=5, decimals=4):
+            if len(_SAFE) >= 30:
+                break
             pose = poses.to_posepp(kin.fk(q))
             _SAFE.append((tuple(q), "p(" + ",".join(f"{v:.6f}" for v in pose) + ")"))
     return _SAFE
