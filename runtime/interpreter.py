@@ -19,6 +19,7 @@ from typing import Callable, Sequence
 
 from .errors import EXIT_INVALID, UserError
 from .kinematics import Kinematics
+from .motion.planner import targets_of
 from .rasm import extensions, isa
 from .rasm.binary import LoadedProgram
 from .rasm.isa import Cond, ConstKind, GripMode, IOMode, Kind, Op
@@ -29,6 +30,7 @@ log = logging.getLogger(__name__)
 
 _HALT = -1
 _STOP = -2
+LOOKAHEAD_MOVES = 1000  # linear moves a preview plans at once
 
 
 @dataclass
@@ -96,18 +98,29 @@ class Interpreter:
         return value if kind is Kind.VAR else self._cells[(kind, value)]
 
     def _prepare_targets(self, constants) -> Sequence:
-        return [self._prepare_target(c) for c in constants]
+        return self._prepare_block(constants)
 
     def _prepare_target(self, const):
-        """Joint targets keep their joints and get their Cartesian form (for MOVL/MOVC) by FK."""
-        values = tuple(float(v) for v in const.values)
-        if const.kind is ConstKind.JOINTS:
-            pose = self.kin.fk(values)
-            ik = self.kin.ik_pose(pose)
-            return values, CartesianTarget(tuple(float(v) for v in pose[:3, 3]), ik.pitch_deg, ik.roll_deg)
-        if const.kind is ConstKind.POSE:
-            return None, CartesianTarget(values[:3], values[3], values[4])
-        return values, None
+        return self._prepare_block([const])[0]
+
+    def _prepare_block(self, constants: Sequence) -> list:
+        """Joint targets keep their joints and get their Cartesian form (for MOVL/MOVC) by FK, all in one
+        batch (runtime.motion.planner.targets_of: the same values as one at a time)."""
+        out: list = [None] * len(constants)
+        joint_rows = []
+        for i, const in enumerate(constants):
+            values = tuple(float(v) for v in const.values)
+            if const.kind is ConstKind.JOINTS:
+                joint_rows.append((i, values))
+            elif const.kind is ConstKind.POSE:
+                out[i] = None, CartesianTarget(values[:3], values[3], values[4])
+            else:
+                out[i] = values, None
+        if joint_rows:
+            carts = targets_of(self.kin, [values for _, values in joint_rows])
+            for (i, values), cart in zip(joint_rows, carts):
+                out[i] = values, cart
+        return out
 
     def _joints_for(self, index: int) -> tuple[float, ...]:
         joints, cart = self._targets[index]
@@ -119,6 +132,16 @@ class Interpreter:
             raise _RuntimeProblem(f"pose {cart.position_mm} pitch {cart.pitch_deg:g} roll {cart.roll_deg:g} "
                                   f"has no solution within the joint limits")
         return best.joints_deg
+
+    def _linear_run(self, pc: int) -> list[CartesianTarget]:
+        """The targets of the MOVLs that follow one another in the code from pc on (at most LOOKAHEAD_MOVES):
+        what a preview plans at once (MotionGate.plan_linear_run) when the program gets there."""
+        code, out = self.program.code, []
+        for record in code[pc: pc + LOOKAHEAD_MOVES]:
+            if record[0] != Op.MOVL or record[0] in self._redefined:
+                break
+            out.append(self._targets[record[2]][1])
+        return out
 
     # ---------------------------------------------------------------- compiling
     def _compile(self, pc: int, record) -> Callable[[], int]:
@@ -216,8 +239,11 @@ def _movj(it, pc, variant, x, y, z):
 
 def _movl(it, pc, variant, x, y, z):
     motion, nxt, target = it.motion, pc + 1, it._targets[x][1]
+    plan_ahead = getattr(motion, "plan_linear_run", None) if it.preview else None
 
     def run():
+        if plan_ahead is not None and not motion.planned_ahead:
+            plan_ahead(it._linear_run(pc), it.speed)
         motion.move_linear(target, it.speed)
         it._event("MOVL", pc)
         return nxt

@@ -87,18 +87,25 @@ class _Cells:
 
 
 class _PreparedOnUse:
-    """The targets the Python engine prepares at load (FK and IK of each), prepared on first use instead:
-    the VM only hands back the moves, and a program's targets would otherwise weigh ~15x the VM itself."""
+    """The targets the Python engine prepares at load (FK and IK of each), prepared on first use instead, a
+    block at a time: the VM only hands back the moves, and a program's targets would otherwise weigh ~15x
+    the VM itself."""
 
-    __slots__ = ("prepare", "constants", "done")
+    __slots__ = ("prepare_block", "constants", "done")
+    BLOCK = 1024
 
-    def __init__(self, prepare, constants):
-        self.prepare, self.constants, self.done = prepare, constants, [None] * len(constants)
+    def __init__(self, prepare_block, constants):
+        self.prepare_block, self.constants, self.done = prepare_block, constants, [None] * len(constants)
 
     def __getitem__(self, index: int):
         target = self.done[index]
         if target is None:
-            target = self.done[index] = self.prepare(self.constants[index])
+            lo = index - index % self.BLOCK
+            hi = min(len(self.constants), lo + self.BLOCK)
+            for i, prepared in enumerate(self.prepare_block(self.constants[lo:hi]), lo):
+                if self.done[i] is None:
+                    self.done[i] = prepared
+            target = self.done[index]
         return target
 
     def __len__(self) -> int:
@@ -187,7 +194,7 @@ class NativeInterpreter(Interpreter):
         return None
 
     def _prepare_targets(self, constants) -> _PreparedOnUse:
-        return _PreparedOnUse(self._prepare_target, constants)
+        return _PreparedOnUse(self._prepare_block, constants)
 
     def _closure(self, pc: int) -> Callable[[], int]:
         closure = self._closures.get(pc)

@@ -40,6 +40,28 @@ def _point_problems(kin: Kinematics, points: np.ndarray) -> list[str]:
     return problems
 
 
+def points_flagged(kin: Kinematics, points: np.ndarray) -> np.ndarray:
+    """Which poses' frame points (N,5,3) _point_problems finds a problem with: the same tests on arrays."""
+    model = kin.model
+    checked = points[:, [0, 1, 2, 4], :]  # J5 is the tool point
+    z = checked[:, :, 2]
+    below = z < model.table_z_mm - 1e-9
+    inside = (z < model.base_keepout_top_mm) & (np.hypot(checked[:, :, 0], checked[:, :, 1]) <
+                                                model.base_keepout_radius_mm)
+    inside[:, 0] = False  # the shoulder sits on the base
+    return np.any(below | inside, axis=1)
+
+
+def joint_path_sample_counts(start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """How many poses each joint path (rows of start and end) is checked at: at most JOINT_PATH_STEP_DEG apart."""
+    return np.maximum(2, np.ceil(np.max(np.abs(end - start), axis=-1) / JOINT_PATH_STEP_DEG) + 1).astype(int)
+
+
+def joint_path_samples(start: np.ndarray, end: np.ndarray, n: int) -> np.ndarray:
+    """n poses (..., n, 5) evenly along each joint path from start to end (rows (..., 5))."""
+    return start[..., None, :] + np.linspace(0.0, 1.0, n)[:, None] * (end - start)[..., None, :]
+
+
 def joint_path_problems(kin: Kinematics, start: Sequence[float], end: Sequence[float]) -> list[str]:
     """Problems anywhere on the straight joint-space move the board makes from start to end."""
     s = np.asarray(start, dtype=np.float64)
@@ -47,11 +69,11 @@ def joint_path_problems(kin: Kinematics, start: Sequence[float], end: Sequence[f
     problems = kin.model.limit_violations(e)
     if problems:
         return problems
-    n = max(2, int(np.ceil(np.max(np.abs(e - s)) / JOINT_PATH_STEP_DEG)) + 1)
-    qs = s + np.linspace(0.0, 1.0, n)[:, None] * (e - s)
-    for k, points in enumerate(kin.frame_points_batch(qs)):
-        found = _point_problems(kin, points)
-        if found:
-            where = "at the target" if k == n - 1 else "on the way to the target"
-            return [f"{found[0]} {where}"]
-    return []
+    qs = joint_path_samples(s, e, int(joint_path_sample_counts(s, e)))
+    points = kin.frame_points_batch(qs)
+    flagged = points_flagged(kin, points)
+    if not flagged.any():
+        return []
+    k = int(np.argmax(flagged))
+    where = "at the target" if k == len(qs) - 1 else "on the way to the target"
+    return [f"{_point_problems(kin, points[k])[0]} {where}"]

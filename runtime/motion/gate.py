@@ -8,13 +8,14 @@ In manual mode, speeds are capped (tool speed and each joint's maximum) whatever
 from __future__ import annotations
 
 import threading
+from collections import deque
 from typing import Callable, Sequence
 
 import numpy as np
 
 from ..kinematics import Kinematics
 from ..robot import CartesianTarget, Clock, MotionRefused, ServoDriver, Speed, Stopped
-from . import planner
+from . import lookahead, planner
 from .checks import joint_path_problems, pose_problems
 
 HOLD_MS = 20  # a hold is a move to where the arm is, over the shortest time the board accepts well
@@ -38,6 +39,7 @@ class MotionGate:
         self._joints = np.asarray(start_joints if start_joints is not None else self.model.home_deg, float)
         self._gripper = float(self.model.home_gripper_deg if start_gripper is None else start_gripper)
         self._moving: tuple[np.ndarray, float, planner.Segment, float] | None = None
+        self._planned: deque[lookahead.PlannedMove] = deque()  # linear moves planned ahead (plan_linear_run)
         problems = pose_problems(kin, self._joints)
         if problems:
             raise MotionRefused("start pose: " + "; ".join(problems))
@@ -88,9 +90,41 @@ class MotionGate:
         another IK branch) is refused before it starts."""
         with self._lock:
             self._check_running()
+            planned = self._planned_move(target, speed) if end_near is None else None
+            if planned is not None:
+                self._run(planned.segments, checked=True)
+                return
             start = planner.target_of(self.kin, self._joints)
             path = planner.sample_linear(start, target)
             self._run_path(path, speed, end_near)
+
+    def plan_linear_run(self, targets: Sequence[CartesianTarget], speed: Speed) -> int:
+        """Plan linear moves to `targets`, one after another from where the arm is, all at once
+        (runtime.motion.lookahead); the next move_linear calls to them, in order and at this speed, use the
+        plans. Returns how many were planned: the run ends before a move the gate would refuse."""
+        with self._lock:
+            self._planned.clear()
+            if self.manual:
+                return 0
+            self._planned.extend(lookahead.plan_linear_run(self.kin, self._joints, self._gripper, targets,
+                                                           self._capped(speed)))
+            return len(self._planned)
+
+    @property
+    def planned_ahead(self) -> int:
+        """How many linear moves are planned ahead."""
+        return len(self._planned)
+
+    def _planned_move(self, target: CartesianTarget, speed: Speed) -> lookahead.PlannedMove | None:
+        """The next planned move, if it is this move from here; otherwise the plans are dropped."""
+        if not self._planned:
+            return None
+        move = self._planned.popleft()
+        if ((move.target is target or move.target == target) and move.speed == speed and not self.manual
+                and move.gripper_deg == self._gripper and move.start_joints == tuple(self._joints.tolist())):
+            return move
+        self._planned.clear()
+        return None
 
     def move_circular(self, via: CartesianTarget, end: CartesianTarget, speed: Speed,
                       end_near: Sequence[float] | None = None) -> None:
@@ -136,10 +170,10 @@ class MotionGate:
         if self._stop.is_set():
             raise Stopped("stop requested")
 
-    def _run(self, segments: list[planner.Segment]) -> None:
-        # check the whole move before the first byte goes out
+    def _run(self, segments: Sequence[planner.Segment], checked: bool = False) -> None:
+        """Send a move's segments; `checked`: the same checks already passed (a plan of plan_linear_run)."""
         start = self._joints
-        for seg in segments:
+        for seg in () if checked else segments:  # check the whole move before the first byte goes out
             problems = joint_path_problems(self.kin, start, seg.joints_deg)
             if problems:
                 raise MotionRefused("; ".join(problems))

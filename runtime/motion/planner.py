@@ -47,20 +47,35 @@ def trapezoid_time(distance: float, max_speed: float, accel: float) -> float:
     return distance / max_speed + max_speed / accel
 
 
+def trapezoid_times(distance: np.ndarray, max_speed: float, accel: float) -> np.ndarray:
+    """trapezoid_time of many distances at once (a positive, finite acceleration)."""
+    d = np.asarray(distance, dtype=np.float64)
+    triangle = d <= max_speed * max_speed / accel
+    times = np.where(triangle, 2.0 * np.sqrt(np.where(triangle, d, 0.0) / accel), d / max_speed + max_speed / accel)
+    return np.where(d <= 0, 0.0, times)
+
+
 def trapezoid_fraction(t: np.ndarray, distance: float, max_speed: float, accel: float) -> np.ndarray:
     """Fraction of the distance covered at times t along the profile that trapezoid_time times."""
-    total = trapezoid_time(distance, max_speed, accel)
-    if total == 0.0:
-        return np.ones_like(t)
-    t = np.clip(t, 0.0, total)
     if accel <= 0 or not math.isfinite(accel):
-        return t / total
-    ramp = min(max_speed / accel, total / 2.0)
+        total = trapezoid_time(distance, max_speed, accel)
+        return np.ones_like(t) if total == 0.0 else np.clip(t, 0.0, total) / total
+    return trapezoid_fractions(np.asarray(t, dtype=np.float64)[None], np.array([distance]), max_speed, accel)[0]
+
+
+def trapezoid_fractions(t: np.ndarray, distance: np.ndarray, max_speed: float, accel: float) -> np.ndarray:
+    """trapezoid_fraction of many profiles at once: times (N,K), distances (N,), a positive finite
+    acceleration; row by row the same values."""
+    total = trapezoid_times(distance, max_speed, accel)[:, None]
+    d = distance[:, None]
+    t = np.clip(t, 0.0, total)
+    ramp = np.minimum(max_speed / accel, total / 2.0)
     peak = accel * ramp
-    s = np.where(t < ramp, 0.5 * accel * t * t,
-                 np.where(t <= total - ramp, 0.5 * accel * ramp * ramp + peak * (t - ramp),
-                          distance - 0.5 * accel * (total - t) ** 2))
-    return s / distance
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where(t < ramp, 0.5 * accel * t * t,
+                     np.where(t <= total - ramp, 0.5 * accel * ramp * ramp + peak * (t - ramp),
+                              d - 0.5 * accel * (total - t) ** 2))
+        return np.where(total == 0.0, 1.0, s / d)
 
 
 def _positive(value: float, what: str) -> float:
@@ -123,9 +138,44 @@ class CartesianPath:
 
 def target_of(kin: Kinematics, joints_deg) -> CartesianTarget:
     """The Cartesian target a joint vector reaches (front-branch pitch, as IK takes it)."""
-    pose = kin.fk(joints_deg)
-    result = kin.ik_pose(pose)
-    return CartesianTarget(tuple(float(v) for v in pose[:3, 3]), result.pitch_deg, result.roll_deg)
+    return targets_of(kin, np.asarray(joints_deg, dtype=np.float64).reshape(1, 5))[0]
+
+
+# Where the closed form of targets_of is left to the full pose IK: the tool point this near the base axis
+# (the base angle is then free), or a pitch or roll this near the +-180 deg seam (the side it lands on).
+_NEAR_AXIS_MM = 1e-3
+_NEAR_SEAM_DEG = 1e-3
+
+
+def targets_of(kin: Kinematics, joints_deg: np.ndarray) -> list[CartesianTarget]:
+    """target_of for many joint vectors (N,5) at once, row by row the same values whatever N is.
+
+    FK gives the orientation Rz(q1) Ry(q2+q3+q4) Rx(q5). With the tool point in front of the base the
+    front-branch pitch and roll are J2+J3+J4 and J5; reaching back over the base they are 180-(J2+J3+J4)
+    and J5+180 (the other Euler solution). Near the base axis or the +-180 deg seam, the pose IK says."""
+    q = np.asarray(joints_deg, dtype=np.float64).reshape(-1, 5)
+    points = kin.positions_batch(q)
+    q1 = np.radians(q[:, 0])
+    radial = points[:, 0] * np.cos(q1) + points[:, 1] * np.sin(q1)
+    front = radial > 0
+    pitch = _wrap_deg(np.where(front, q[:, 1] + q[:, 2] + q[:, 3], 180.0 - (q[:, 1] + q[:, 2] + q[:, 3])))
+    roll = _wrap_deg(np.where(front, q[:, 4], q[:, 4] + 180.0))
+    with np.errstate(invalid="ignore"):
+        closed = ((np.abs(radial) >= _NEAR_AXIS_MM) & (np.abs(pitch) <= 180.0 - _NEAR_SEAM_DEG)
+                  & (np.abs(roll) <= 180.0 - _NEAR_SEAM_DEG))
+    out = []
+    for i, (p, pitch_i, roll_i, ok) in enumerate(zip(points.tolist(), pitch.tolist(), roll.tolist(), closed)):
+        if ok:
+            out.append(CartesianTarget(tuple(p), pitch_i, roll_i))
+        else:
+            pose = kin.fk(q[i])
+            result = kin.ik_pose(pose)
+            out.append(CartesianTarget(tuple(float(v) for v in pose[:3, 3]), result.pitch_deg, result.roll_deg))
+    return out
+
+
+def _wrap_deg(a: np.ndarray) -> np.ndarray:
+    return np.remainder(a + 180.0, 360.0) - 180.0
 
 
 def _angle_path(a: float, b: float, t: np.ndarray) -> np.ndarray:
@@ -136,10 +186,21 @@ def sample_linear(start: CartesianTarget, end: CartesianTarget, step_mm: float =
                   step_deg: float = 1.0) -> CartesianPath:
     p0, p1 = np.asarray(start.position_mm, float), np.asarray(end.position_mm, float)
     angle_change = max(abs(end.pitch_deg - start.pitch_deg), abs(end.roll_deg - start.roll_deg))
-    n = _sample_count(max(2, math.ceil(max(np.linalg.norm(p1 - p0) / step_mm, angle_change / step_deg)) + 1))
+    distance = float(np.sqrt(np.sum((p1 - p0) * (p1 - p0))))  # as sample_counts computes it
+    n = _sample_count(max(2, math.ceil(max(distance / step_mm, angle_change / step_deg)) + 1))
     t = np.linspace(0.0, 1.0, n)
     return CartesianPath(p0 + t[:, None] * (p1 - p0), _angle_path(start.pitch_deg, end.pitch_deg, t),
                          _angle_path(start.roll_deg, end.roll_deg, t))
+
+
+def sample_counts(p0: np.ndarray, p1: np.ndarray, pitch0: np.ndarray, pitch1: np.ndarray, roll0: np.ndarray,
+                  roll1: np.ndarray) -> np.ndarray:
+    """How many samples sample_linear takes on each of many paths (floats: NaN or beyond MAX_PATH_SAMPLES
+    where it refuses), from their start and end points (N,3), pitches and rolls (N,)."""
+    d = p1 - p0
+    angle_change = np.maximum(np.abs(pitch1 - pitch0), np.abs(roll1 - roll0))
+    with np.errstate(invalid="ignore"):
+        return np.maximum(2.0, np.ceil(np.maximum(np.sqrt(np.sum(d * d, axis=1)), angle_change)) + 1)
 
 
 def _sample_count(n: float) -> int:
@@ -184,78 +245,142 @@ def sample_circular(start: CartesianTarget, via: CartesianTarget, end: Cartesian
                          _angle_path(start.roll_deg, end.roll_deg, t))
 
 
+BRANCHES = ((False, 1), (False, -1), (True, 1), (True, -1))  # (base flipped, elbow sign), in the order tried
+
+
+def path_branch(kin: Kinematics, start: CartesianTarget, start_joints) -> tuple[bool, int] | None:
+    """The IK branch a path from `start` takes: the one whose solution there is nearest the start joints
+    (the first of BRANCHES on a tie), None when no branch reaches it."""
+    p = np.asarray(start.position_mm, dtype=np.float64).reshape(1, 3)
+    s = np.asarray(start_joints, dtype=np.float64)
+    best = None
+    for branch in BRANCHES:
+        joints, ok = kin.ik_batch(p, start.pitch_deg, start.roll_deg, *branch)
+        if not ok[0]:
+            continue
+        gap = float(np.max(np.abs(joints[0] - s)))
+        if best is None or gap < best[0]:
+            best = (gap, branch)
+    return None if best is None else best[1]
+
+
 def solve_path(kin: Kinematics, path: CartesianPath, start_joints) -> tuple[np.ndarray, np.ndarray]:
     """IK along a path on the branch of the start joints: (joints (N,5), reachable (N,))."""
-    start = np.asarray(start_joints, dtype=np.float64)
-    best = None
-    for flipped in (False, True):
-        for elbow in (1, -1):
-            joints, ok = kin.ik_batch(path.positions, path.pitch_deg, path.roll_deg, flipped, elbow)
-            if not ok[0]:
-                continue
-            gap = float(np.max(np.abs(joints[0] - start)))
-            if best is None or gap < best[0]:
-                best = (gap, joints, ok)
-    if best is None:
+    start = CartesianTarget(tuple(path.positions[0]), float(path.pitch_deg[0]), float(path.roll_deg[0]))
+    branch = path_branch(kin, start, start_joints)
+    if branch is None:
         return np.full((len(path.positions), 5), np.nan), np.zeros(len(path.positions), bool)
-    return best[1], best[2]
+    return kin.ik_batch(path.positions, path.pitch_deg, path.roll_deg, *branch)
 
 
 def plan_cartesian(kin: Kinematics, path: CartesianPath, start_joints, gripper_deg: float,
                    speed: Speed) -> list[Segment]:
     """Segments of at least 100 ms along a sampled path, timed by the linear speed and acceleration."""
-    v = _positive(speed.linear_mm_s, "linear speed")
-    a = _positive(speed.linear_accel_mm_s2, "linear acceleration")
+    _positive(speed.linear_mm_s, "linear speed")
+    _positive(speed.linear_accel_mm_s2, "linear acceleration")
     joints, ok = solve_path(kin, path, start_joints)
+    path_problem = path_joint_problem(kin, path, joints, ok)
+    if path_problem:
+        raise MotionRefused(path_problem)
+    return timed_segments(kin, path, joints, start_joints, gripper_deg, speed)
+
+
+def _along(path: CartesianPath, i: int) -> float:
+    """Distance (mm) along the path to sample i."""
+    return float(np.sum(np.linalg.norm(np.diff(path.positions[: i + 1], axis=0), axis=1)))
+
+
+def path_joint_problem(kin: Kinematics, path: CartesianPath, joints: np.ndarray, ok: np.ndarray) -> str | None:
+    """Why the IK along a path cannot be driven (out of reach, out of the joint limits, a branch jump), or None."""
     if not ok.all():
-        bad = int(np.argmin(ok))
-        along = float(np.sum(np.linalg.norm(np.diff(path.positions[: bad + 1], axis=0), axis=1)))
-        raise MotionRefused(f"path unreachable {along:.1f} mm along the move")
-    violations = [kin.model.limit_violations(q) for q in joints]
-    for i, problems in enumerate(violations):
-        if problems:
-            along = float(np.sum(np.linalg.norm(np.diff(path.positions[: i + 1], axis=0), axis=1)))
-            raise MotionRefused(f"path leaves the joint limits {along:.1f} mm along the move: {problems[0]}")
+        return f"path unreachable {_along(path, int(np.argmin(ok))):.1f} mm along the move"
+    m = kin.model
+    inside = (joints >= np.asarray(m.lower_deg) - 1e-9) & (joints <= np.asarray(m.upper_deg) + 1e-9)
+    if not inside.all():  # the exact per-pose wording from the first pose the array test flags on
+        for i in range(int(np.argmin(inside.all(axis=1))), len(joints)):
+            problems = m.limit_violations(joints[i])
+            if problems:
+                return f"path leaves the joint limits {_along(path, i):.1f} mm along the move: {problems[0]}"
     steps = np.max(np.abs(np.diff(joints, axis=0)), axis=1) if len(joints) > 1 else np.zeros(0)
     if steps.size and steps.max() > MAX_STEP_DEG:
         i = int(np.argmax(steps))
-        along = float(np.sum(np.linalg.norm(np.diff(path.positions[: i + 2], axis=0), axis=1)))
-        raise MotionRefused(f"path jumps {steps[i]:.1f} deg between IK branches {along:.1f} mm along the move "
-                            "(singularity)")
-    # time at each sample from a trapezoidal profile along the arc length (angles ride along)
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path.positions, axis=0), axis=1))])
-    angle_arc = np.maximum(np.abs(path.pitch_deg - path.pitch_deg[0]), np.abs(path.roll_deg - path.roll_deg[0]))
-    total = max(trapezoid_time(float(arc[-1]), v, a),
-                joint_move_time(kin, joints[0], joints[-1], speed) if arc[-1] == 0 else 0.0,
-                float(angle_arc[-1]) / max(speed.joint_deg_s, 1e-9))
-    if total == 0.0:
-        return []
-    count = max(1, int(total / MIN_SEGMENT_S))
-    times = np.linspace(0.0, total, count + 1)[1:]
-    if arc[-1] > 0 and total == trapezoid_time(float(arc[-1]), v, a):
-        wanted = trapezoid_fraction(times, float(arc[-1]), v, a) * arc[-1]
-        progress = arc
-    else:  # reorientation on the spot, or paced by the angles: even steps
-        wanted = times / total
-        progress = np.linspace(0.0, 1.0, len(arc))
-    segments: list[Segment] = []
-    last_sent = np.asarray(start_joints, dtype=np.float64)
-    pending = 0.0
-    for k in range(1, count + 1):
-        idx = min(len(progress) - 1, int(np.searchsorted(progress, wanted[k - 1] - 1e-12)))
-        q = joints[idx] if k < count else joints[-1]
-        pending += total / count
-        if k < count and np.max(np.abs(q - last_sent)) < MIN_CHANGE_DEG:
-            continue
-        joint_bound = max(abs(float(d)) / j.max_speed_deg_s for d, j in zip(q - last_sent, kin.model.joints))
-        segments.append(Segment(tuple(float(x) for x in q), gripper_deg, max(pending, joint_bound)))
-        last_sent, pending = q, 0.0
-    return segments
+        return (f"path jumps {steps[i]:.1f} deg between IK branches {_along(path, i + 1):.1f} mm along the move "
+                "(singularity)")
+    return None
+
+
+def timed_segments(kin: Kinematics, path: CartesianPath, joints: np.ndarray, start_joints, gripper_deg: float,
+                   speed: Speed) -> list[Segment]:
+    """The segments along a path whose IK (`joints`) can be driven: a trapezoidal profile along the arc
+    length (the angles ride along), cut into commands of at least MIN_SEGMENT_S."""
+    return timed_segments_batch(kin, path.positions[None], path.pitch_deg[None], path.roll_deg[None],
+                                np.asarray(joints)[None], np.asarray(start_joints, dtype=np.float64)[None],
+                                gripper_deg, speed)[0]
+
+
+def timed_segments_batch(kin: Kinematics, positions: np.ndarray, pitch: np.ndarray, roll: np.ndarray,
+                         joints: np.ndarray, start_joints: np.ndarray, gripper_deg: float,
+                         speed: Speed) -> list[list[Segment]]:
+    """timed_segments for G paths of N samples each (positions (G,N,3), pitch and roll (G,N), joints
+    (G,N,5), start joints (G,5)): every path's segments as if it were planned alone."""
+    v, a = speed.linear_mm_s, speed.linear_accel_mm_s2
+    groups, n = pitch.shape
+    arc = np.zeros((groups, n))
+    arc[:, 1:] = np.cumsum(np.linalg.norm(np.diff(positions, axis=1), axis=2), axis=1)
+    length = arc[:, -1]
+    linear = trapezoid_times(length, v, a)
+    on_spot = np.zeros(groups)
+    for i in np.flatnonzero(length == 0):  # reorientation on the spot: timed by the joints
+        on_spot[i] = joint_move_time(kin, joints[i, 0], joints[i, -1], speed)
+    angle_arc = np.maximum(np.abs(pitch[:, -1] - pitch[:, 0]), np.abs(roll[:, -1] - roll[:, 0]))
+    total = np.maximum(np.maximum(linear, on_spot), angle_arc / max(speed.joint_deg_s, 1e-9))
+    counts = np.maximum(1, np.floor(total / MIN_SEGMENT_S)).astype(int)
+    paced = (length > 0) & (total == linear)  # by the linear profile; otherwise in even steps
+    max_speeds = np.array([j.max_speed_deg_s for j in kin.model.joints])
+    out: list[list[Segment]] = [[] for _ in range(groups)]
+    for count in np.unique(counts[total > 0]).tolist():
+        rows = np.flatnonzero((counts == count) & (total > 0))
+        times = np.linspace(0.0, total[rows], count + 1, axis=1)[:, 1:]
+        indices = _sample_indices(times, rows, paced, arc, total, length, v, a) if count > 1 else None
+        last = start_joints[rows].copy()
+        pending = np.zeros(len(rows))
+        for k in range(1, count + 1):
+            q = joints[rows, indices[:, k - 1]] if k < count else joints[rows, -1]
+            pending = pending + total[rows] / count
+            send = np.max(np.abs(q - last), axis=1) >= MIN_CHANGE_DEG if k < count else np.ones(len(rows), bool)
+            duration = np.maximum(pending, np.max(np.abs(q - last) / max_speeds, axis=1))
+            for r in np.flatnonzero(send).tolist():
+                out[rows[r]].append(Segment(tuple(q[r].tolist()), gripper_deg, float(duration[r])))
+            last[send], pending[send] = q[send], 0.0
+    return out
+
+
+def _sample_indices(times: np.ndarray, rows: np.ndarray, paced: np.ndarray, arc: np.ndarray, total: np.ndarray,
+                    length: np.ndarray, v: float, a: float) -> np.ndarray:
+    """For each segment's end time, the path sample the arm is due at (rows' paths, times (R,K))."""
+    n = arc.shape[1]
+    even = np.linspace(0.0, 1.0, n)
+    by_profile = paced[rows]
+    wanted = times / total[rows][:, None]
+    if by_profile.any():
+        sel = rows[by_profile]
+        wanted[by_profile] = trapezoid_fractions(times[by_profile], length[sel], v, a) * length[sel][:, None]
+    indices = np.empty(times.shape, dtype=int)
+    for r, row in enumerate(rows.tolist()):
+        progress = arc[row] if by_profile[r] else even
+        indices[r] = np.minimum(n - 1, np.searchsorted(progress, wanted[r] - 1e-12))
+    return indices
 
 
 def interpolate(start, segment: Segment, start_gripper: float, elapsed_s: float) -> tuple[np.ndarray, float]:
     """Where a segment has taken the arm after `elapsed_s` (the board moves servos at constant speed)."""
+    joints, gripper = interpolate_values(start, segment, start_gripper, elapsed_s)
+    return np.array(joints, dtype=np.float64), gripper
+
+
+def interpolate_values(start, segment: Segment, start_gripper: float,
+                       elapsed_s: float) -> tuple[tuple[float, ...], float]:
+    """interpolate as plain floats (the same arithmetic), for the recorder that keeps every command."""
     f = 1.0 if segment.duration_s <= 0 else min(1.0, max(0.0, elapsed_s / segment.duration_s))
-    s = np.asarray(start, dtype=np.float64)
-    joints = s + f * (np.asarray(segment.joints_deg) - s)
+    joints = tuple(s + f * (e - s) for s, e in zip((float(v) for v in start), segment.joints_deg))
     return joints, start_gripper + f * (segment.gripper_deg - start_gripper)

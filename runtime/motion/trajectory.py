@@ -168,11 +168,16 @@ class RecordingDriver:
 
     def move(self, joints_deg: Sequence[float], gripper_deg: float, duration_ms: int) -> None:
         now = self.clock.now()
-        joints, gripper = self.pose_at(now)  # the board starts from wherever the servos are
+        if self.segments:  # the board starts from wherever the servos are
+            last = self.segments[-1]
+            joints, gripper = planner.interpolate_values(last.start_joints, last.segment, last.start_gripper,
+                                                         now - last.start_s)
+        else:
+            joints, gripper = self.start_joints, self.start_gripper
         segment = planner.Segment(tuple(float(v) for v in joints_deg), float(gripper_deg), duration_ms / 1000.0)
         if self.segments and self.segments[-1].start_s >= now:  # replaced before it began (a hold)
             self.segments.pop()
-        self.segments.append(TimedSegment(now, tuple(float(v) for v in joints), float(gripper), segment))
+        self.segments.append(TimedSegment(now, joints, float(gripper), segment))
 
     def read_joints(self) -> tuple[np.ndarray, float]:
         return self.pose_at(self.clock.now())
