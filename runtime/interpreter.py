@@ -242,9 +242,10 @@ def _movl(it, pc, variant, x, y, z):
     plan_ahead = getattr(motion, "plan_linear_run", None) if it.preview else None
 
     def run():
+        speed = it.speed
         if plan_ahead is not None and not motion.planned_ahead:
-            plan_ahead(it._linear_run(pc), it.speed)
-        motion.move_linear(target, it.speed)
+            plan_ahead(it._linear_run(pc), speed)
+        motion.move_linear(target, speed)
         it._event("MOVL", pc)
         return nxt
     return run

@@ -102,13 +102,12 @@ def overlay(program: Program, validation, kin: Kinematics) -> tuple[list[Marker]
     if main is None:
         return markers, failed
     home = kin.fk(kin.model.home_deg)[:3, 3]
+    tool_points = _tool_points(program, validation, kin)
 
     def point(target: Target) -> np.ndarray | None:
-        q = validation.joints.get(id(target))
-        if q is not None:
-            return kin.fk(q)[:3, 3]
-        if target.joints is not None and len(target.joints) == 5:
-            return kin.fk(target.joints)[:3, 3]
+        found = tool_points.get(id(target))
+        if found is not None:
+            return found
         flange = target.flange_in_base()
         return None if flange is None else np.asarray(flange[:3, 3], dtype=np.float64)
 
@@ -139,6 +138,28 @@ def overlay(program: Program, validation, kin: Kinematics) -> tuple[list[Marker]
 
     run(main, home, [main.name])
     return _dedupe(markers), failed
+
+
+def _tool_points(program: Program, validation, kin: Kinematics) -> dict[int, np.ndarray]:
+    """The tool point of every move's target (and via point) that has joints, the validated ones or its
+    own, by id: FK for all of them in one batch."""
+    ids, joints = [], []
+    for sub in program.subprograms:
+        for ins in sub.instructions:
+            if not isinstance(ins, Move):
+                continue
+            for target in (ins.target, ins.via):
+                if target is None:
+                    continue
+                q = validation.joints.get(id(target))
+                if q is None and target.joints is not None and len(target.joints) == 5:
+                    q = target.joints
+                if q is not None:
+                    ids.append(id(target))
+                    joints.append(np.asarray(q, dtype=np.float64))
+    if not ids:
+        return {}
+    return dict(zip(ids, kin.positions_batch(np.array(joints))))
 
 
 def _path_points(kind: str, start: np.ndarray, via: np.ndarray | None, end: np.ndarray, kin) -> np.ndarray:

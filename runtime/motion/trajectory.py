@@ -174,7 +174,7 @@ class RecordingDriver:
                                                          now - last.start_s)
         else:
             joints, gripper = self.start_joints, self.start_gripper
-        segment = planner.Segment(tuple(float(v) for v in joints_deg), float(gripper_deg), duration_ms / 1000.0)
+        segment = planner.Segment(tuple(map(float, joints_deg)), float(gripper_deg), duration_ms / 1000.0)
         if self.segments and self.segments[-1].start_s >= now:  # replaced before it began (a hold)
             self.segments.pop()
         self.segments.append(TimedSegment(now, joints, float(gripper), segment))

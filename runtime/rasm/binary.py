@@ -268,9 +268,10 @@ def _load(data: bytes, model: RobotModel) -> LoadedProgram:
     constants = []
     for i in range(k):
         kind, *values = CONSTANT.unpack_from(data, off + CONSTANT.size * i)
-        if kind not in ConstKind._value2member_map_:
+        const_kind = ConstKind._value2member_map_.get(kind)
+        if const_kind is None:
             raise _Bad(f"corrupt: constant {i} has unknown kind {kind}")
-        constants.append(Constant(ConstKind(kind), tuple(values)))
+        constants.append(Constant(const_kind, tuple(values)))
     off += CONSTANT.size * k
     numbers = [NUMBER.unpack_from(data, off + 8 * i)[0] for i in range(m)]
     off += 8 * m

@@ -288,7 +288,10 @@ def mode_byte(variant: int, kind_y: Kind = Kind.NONE, kind_z: Kind = Kind.NONE) 
 
 
 def split_mode(mode: int) -> tuple[int, Kind, Kind]:
-    return mode >> 4, Kind(mode & 3), Kind((mode >> 2) & 3)
+    return mode >> 4, _KINDS[mode & 3], _KINDS[(mode >> 2) & 3]
+
+
+_KINDS = tuple(Kind(i) for i in range(4))  # every two-bit value is a Kind (looked up, not constructed)
 
 
 def holds(cond: Cond, flag: int) -> bool:
