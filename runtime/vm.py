@@ -63,7 +63,31 @@ def _reference(interp: "NativeInterpreter", hb) -> int:
     return interp._closure(hb.pc)()
 
 
+def _movl(interp: "NativeInterpreter", hb) -> int:
+    """MOVL. In a preview whose gate has planned the run of MOVLs that follows (MotionGate.plan_linear_run),
+    the planned ones are performed here one after another, each counted as a step, without a hand-back
+    each: the same moves, events, step count and step budget as one at a time."""
+    nxt = interp._closure(hb.pc)()
+    if not interp.preview:
+        return nxt
+    motion, vm, code, targets = interp.motion, interp._vm, interp.program.code, interp._targets
+    next_target = getattr(motion, "next_planned_target", None)
+    speed = interp.speed
+    while nxt < len(code) and code[nxt][0] == Op.MOVL and code[nxt][0] not in interp._redefined:
+        target = targets[code[nxt][2]][1]
+        if next_target is None or next_target() is not target or vm.steps + 1 >= vm.budget or vm.stop \
+                or interp._stop[0]:
+            break
+        motion.move_linear(target, speed)
+        interp._event("MOVL", nxt)
+        vm.steps += 1  # the MOVL just done; the VM counts the last one when it resumes
+        hb.pc = nxt  # and resumes after it, as the last instruction executed (where a budget error is told)
+        nxt += 1
+    return nxt
+
+
 HANDLERS: dict[int, Handler] = {int(op): _reference for op in Op}
+HANDLERS[int(Op.MOVL)] = _movl
 
 
 class _Cells:

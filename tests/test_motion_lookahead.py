@@ -164,3 +164,16 @@ def test_the_array_test_of_frame_points_flags_what_the_per_pose_check_finds(mode
 def test_a_run_is_not_planned_at_a_speed_the_gate_refuses(model, kin):
     targets = random_walk(kin, np.random.default_rng(5), 5, 1.0)
     assert lookahead.plan_linear_run(kin, (0.0, 30.0, 40.0, -70.0, 0.0), 30.0, targets, Speed(linear_mm_s=0.0)) == []
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("budget", [5, 64, 333])
+def test_an_endless_loop_of_moves_ends_at_the_same_step_either_way(model, kin, engine, budget, monkeypatch):
+    """The native engine performs a planned run without a hand-back per MOVL, counting each as a step: the
+    step budget cuts the loop after the same move."""
+    moves = [line for line in drawing(kin, strokes=1, pieces=12).splitlines() if line.startswith("MOVL")]
+    source = "SPEED 60, 240, 40, 200\nMOVJ J(0, 30, 40, -70, 0)\nLOOP\n" + "\n".join(moves) + "\nENDLOOP\nHALT\n"
+    fast, slow = both_ways(program_of(source, model), model, engine, monkeypatch, step_budget=budget)
+    assert "step budget" in slow.outcome
+    assert fast.outcome == slow.outcome
+    assert fast.segments == slow.segments and fast.events == slow.events

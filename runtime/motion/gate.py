@@ -115,6 +115,10 @@ class MotionGate:
         """How many linear moves are planned ahead."""
         return len(self._planned)
 
+    def next_planned_target(self) -> CartesianTarget | None:
+        """The target of the next move planned ahead, if any."""
+        return self._planned[0].target if self._planned else None
+
     def _planned_move(self, target: CartesianTarget, speed: Speed) -> lookahead.PlannedMove | None:
         """The next planned move, if it is this move from here; otherwise the plans are dropped."""
         if not self._planned:
