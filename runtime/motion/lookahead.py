@@ -49,38 +49,37 @@ def plan_linear_run(kin: Kinematics, start_joints, gripper_deg: float, targets: 
     if not targets or not all(math.isfinite(v) and v > 0 for v in (speed.linear_mm_s, speed.linear_accel_mm_s2)):
         return []
     start = np.asarray(start_joints, dtype=np.float64).reshape(5)
-    run = _settle_starts(kin, start, targets)
+    goal = _arrays(targets)
+    run = _settle_starts(kin, start, goal)
     if run is None:
         return []
-    starts, start_targets, branches = run
-    segments = _segments_of_run(kin, starts, start_targets, targets[: len(starts)], branches,
-                                float(gripper_deg), speed)
-    return [PlannedMove(tuple(starts[i].tolist()), float(gripper_deg), targets[i], speed, segments[i])
-            for i in range(len(segments))]
+    starts, first, branches = run
+    segments = _segments_of_run(kin, starts, first, _take(goal, len(starts)), branches, float(gripper_deg), speed)
+    return [PlannedMove(tuple(start_i), float(gripper_deg), target, speed, segs)
+            for start_i, target, segs in zip(starts[: len(segments)].tolist(), targets, segments)]
 
 
-def _settle_starts(kin: Kinematics, start: np.ndarray, targets: Sequence[CartesianTarget]):
-    """(start joints (m,5), their Cartesian targets, branch indices (m,)) of the first m moves whose starts
+def _settle_starts(kin: Kinematics, start: np.ndarray, goal: "_Poses"):
+    """(start joints (m,5), their Cartesian poses, branch indices (m,)) of the first m moves whose starts
     are settled, or None when the first move has no branch."""
-    goal = _arrays(targets)
     branch0 = planner.path_branch(kin, planner.target_of(kin, start), start)
     if branch0 is None:
         return None
-    ends = _solve(kin, goal, np.full(len(targets), planner.BRANCHES.index(branch0)))  # a first guess
+    ends = _solve(kin, goal, np.full(len(goal.pitch), planner.BRANCHES.index(branch0)))  # a first guess
     for _ in range(MAX_ROUNDS):
         starts = np.vstack([start[None, :], ends[:-1]])
         starts = starts[: _finite_rows(starts)]
-        start_targets = planner.targets_of(kin, starts)
-        branches = _branches(kin, _arrays(start_targets), starts)
+        first = _Poses(*planner.target_arrays(kin, starts))
+        branches = _branches(kin, first, starts)
         count = _leading(branches >= 0)
         if count == 0:
             return None
-        starts, start_targets, branches = starts[:count], start_targets[:count], branches[:count]
-        ends = _solve(kin, _last_samples(_arrays(start_targets), _take(goal, count)), branches)
+        starts, first, branches = starts[:count], _take(first, count), branches[:count]
+        ends = _solve(kin, _last_samples(first, _take(goal, count)), branches)
         settled = 1 + _leading(np.all(starts[1:] == ends[:-1], axis=1))  # move i+1 starts where i ends
         if settled == count:
             break
-    return starts[:settled], start_targets[:settled], branches[:settled]
+    return starts[:settled], _take(first, settled), branches[:settled]
 
 
 def _leading(flags: np.ndarray) -> int:
@@ -138,11 +137,10 @@ def _branches(kin: Kinematics, starts: _Poses, start_joints: np.ndarray) -> np.n
     return best
 
 
-def _segments_of_run(kin: Kinematics, starts: np.ndarray, start_targets: Sequence[CartesianTarget],
-                     targets: Sequence[CartesianTarget], branches: np.ndarray, gripper_deg: float,
-                     speed: Speed) -> list[tuple[planner.Segment, ...]]:
-    """Each move's segments, for the moves before the first one the gate would refuse or plan otherwise."""
-    first, last = _arrays(start_targets), _arrays(targets)
+def _segments_of_run(kin: Kinematics, starts: np.ndarray, first: "_Poses", last: "_Poses", branches: np.ndarray,
+                     gripper_deg: float, speed: Speed) -> list[tuple[planner.Segment, ...]]:
+    """Each move's segments (from `first`, the start poses, to `last`, the targets), for the moves before the
+    first one the gate would refuse or plan otherwise."""
     counts = planner.sample_counts(first.positions, last.positions, first.pitch, last.pitch, first.roll, last.roll)
     usable = _leading(np.isfinite(counts) & (counts <= planner.MAX_PATH_SAMPLES))
     segments: list[tuple[planner.Segment, ...] | None] = [None] * usable
@@ -189,24 +187,21 @@ def _plan_group(kin: Kinematics, rows: np.ndarray, count: int, first: _Poses, la
 
 def _joint_paths_pass(kin: Kinematics, starts: np.ndarray, segments: Sequence[tuple[planner.Segment, ...]]) -> int:
     """How many of the first moves pass the gate's check of every segment's joint path (joint_path_problems)."""
-    move_of, begin, end = [], [], []
-    for i, (start, segs) in enumerate(zip(starts, segments)):
-        s = start
-        for seg in segs:
-            e = np.asarray(seg.joints_deg)
-            move_of.append(i)
-            begin.append(s)
-            end.append(e)
-            s = e
-    if not move_of:
+    per_move = np.array([len(segs) for segs in segments], dtype=int)
+    if not per_move.sum():
         return len(segments)
-    move_of, begin, end = np.array(move_of), np.array(begin), np.array(end)
+    move_of = np.repeat(np.arange(len(segments)), per_move)
+    end = np.array([seg.joints_deg for segs in segments for seg in segs], dtype=np.float64)
+    begin = np.empty_like(end)  # a move's first segment starts at its start, the others where the last ended
+    begin[1:] = end[:-1]
+    first = np.concatenate([[0], np.cumsum(per_move)[:-1]])[per_move > 0]
+    begin[first] = starts[per_move > 0]
     m = kin.model
     bad = ~np.all((end >= np.asarray(m.lower_deg) - 1e-9) & (end <= np.asarray(m.upper_deg) + 1e-9), axis=1)
     samples = joint_path_sample_counts(begin, end)
-    for n in np.unique(samples):
+    for n in np.unique(samples).tolist():
         rows = np.flatnonzero(samples == n)
-        qs = joint_path_samples(begin[rows], end[rows], int(n))
-        flagged = points_flagged(kin, kin.frame_points_batch(qs.reshape(-1, 5))).reshape(len(rows), int(n))
+        qs = joint_path_samples(begin[rows], end[rows], n)
+        flagged = points_flagged(kin, kin.frame_points_batch(qs.reshape(-1, 5))).reshape(len(rows), n)
         bad[rows] |= flagged.any(axis=1)
     return int(move_of[np.argmax(bad)]) if bad.any() else len(segments)

@@ -148,7 +148,13 @@ _NEAR_SEAM_DEG = 1e-3
 
 
 def targets_of(kin: Kinematics, joints_deg: np.ndarray) -> list[CartesianTarget]:
-    """target_of for many joint vectors (N,5) at once, row by row the same values whatever N is.
+    """target_of for many joint vectors (N,5) at once, row by row the same values whatever N is."""
+    points, pitch, roll = target_arrays(kin, joints_deg)
+    return [CartesianTarget(tuple(p), a, b) for p, a, b in zip(points.tolist(), pitch.tolist(), roll.tolist())]
+
+
+def target_arrays(kin: Kinematics, joints_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """targets_of as arrays: tool points (N,3), pitch and roll (N,).
 
     FK gives the orientation Rz(q1) Ry(q2+q3+q4) Rx(q5). With the tool point in front of the base the
     front-branch pitch and roll are J2+J3+J4 and J5; reaching back over the base they are 180-(J2+J3+J4)
@@ -163,15 +169,11 @@ def targets_of(kin: Kinematics, joints_deg: np.ndarray) -> list[CartesianTarget]
     with np.errstate(invalid="ignore"):
         closed = ((np.abs(radial) >= _NEAR_AXIS_MM) & (np.abs(pitch) <= 180.0 - _NEAR_SEAM_DEG)
                   & (np.abs(roll) <= 180.0 - _NEAR_SEAM_DEG))
-    out = []
-    for i, (p, pitch_i, roll_i, ok) in enumerate(zip(points.tolist(), pitch.tolist(), roll.tolist(), closed)):
-        if ok:
-            out.append(CartesianTarget(tuple(p), pitch_i, roll_i))
-        else:
-            pose = kin.fk(q[i])
-            result = kin.ik_pose(pose)
-            out.append(CartesianTarget(tuple(float(v) for v in pose[:3, 3]), result.pitch_deg, result.roll_deg))
-    return out
+    for i in np.flatnonzero(~closed).tolist():
+        pose = kin.fk(q[i])
+        result = kin.ik_pose(pose)
+        points[i], pitch[i], roll[i] = pose[:3, 3], result.pitch_deg, result.roll_deg
+    return points, pitch, roll
 
 
 def _wrap_deg(a: np.ndarray) -> np.ndarray:
@@ -349,8 +351,9 @@ def timed_segments_batch(kin: Kinematics, positions: np.ndarray, pitch: np.ndarr
             pending = pending + total[rows] / count
             send = np.max(np.abs(q - last), axis=1) >= MIN_CHANGE_DEG if k < count else np.ones(len(rows), bool)
             duration = np.maximum(pending, np.max(np.abs(q - last) / max_speeds, axis=1))
-            for r in np.flatnonzero(send).tolist():
-                out[rows[r]].append(Segment(tuple(q[r].tolist()), gripper_deg, float(duration[r])))
+            sent = np.flatnonzero(send)
+            for row, joints_sent, seconds in zip(rows[sent].tolist(), q[sent].tolist(), duration[sent].tolist()):
+                out[row].append(Segment(tuple(joints_sent), gripper_deg, seconds))
             last[send], pending[send] = q[send], 0.0
     return out
 
@@ -365,11 +368,13 @@ def _sample_indices(times: np.ndarray, rows: np.ndarray, paced: np.ndarray, arc:
     if by_profile.any():
         sel = rows[by_profile]
         wanted[by_profile] = trapezoid_fractions(times[by_profile], length[sel], v, a) * length[sel][:, None]
-    indices = np.empty(times.shape, dtype=int)
-    for r, row in enumerate(rows.tolist()):
-        progress = arc[row] if by_profile[r] else even
-        indices[r] = np.minimum(n - 1, np.searchsorted(progress, wanted[r] - 1e-12))
-    return indices
+    progress = np.where(by_profile[:, None], arc[rows], even[None, :])  # (R,N), each row sorted
+    wanted = wanted - 1e-12
+    if progress.size * wanted.shape[1] <= 4_000_000:  # searchsorted on every row at once: how many are below
+        below = np.count_nonzero(progress[:, None, :] < wanted[:, :, None], axis=2)
+    else:
+        below = np.array([np.searchsorted(p, w) for p, w in zip(progress, wanted)])
+    return np.minimum(n - 1, below)
 
 
 def interpolate(start, segment: Segment, start_gripper: float, elapsed_s: float) -> tuple[np.ndarray, float]:
