@@ -385,6 +385,7 @@ def _verify(p: LoadedProgram, model: RobotModel) -> None:
     """Every operand in range and of the right kind, every constant sane: nothing the interpreter must re-check."""
     if not p.code:
         raise _Bad("corrupt: the program has no instructions")
+    outside = _joint_constants_outside(p.constants, model)
     for i, c in enumerate(p.constants):
         values = c.values
         if c.kind is ConstKind.SPEED:
@@ -392,7 +393,7 @@ def _verify(p: LoadedProgram, model: RobotModel) -> None:
                 raise _Bad(f"corrupt: speed constant {i} is not positive")
         elif not all(math.isfinite(x) for x in values):
             raise _Bad(f"corrupt: constant {i} is not finite")
-        elif c.kind is ConstKind.JOINTS and model.limit_violations(values):
+        elif i in outside and model.limit_violations(values):
             raise _Bad(f"constant {i} outside the joint limits: {'; '.join(model.limit_violations(values))}")
     if not all(math.isfinite(x) for x in p.numbers):
         raise _Bad("corrupt: a number is not finite")
@@ -400,6 +401,18 @@ def _verify(p: LoadedProgram, model: RobotModel) -> None:
         problem = _check_record(p, op, mode, x, y, z)
         if problem:
             raise _Bad(f"corrupt: instruction {pc}: {problem}")
+
+
+def _joint_constants_outside(constants, model: RobotModel) -> set[int]:
+    """The joint constants outside the limits by one array test (Joint.within_limits' tolerance, NaN
+    outside too); only these are worded one by one."""
+    rows = [i for i, c in enumerate(constants) if c.kind is ConstKind.JOINTS]
+    if not rows:
+        return set()
+    q = np.array([constants[i].values for i in rows], dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        inside = np.all((q >= np.asarray(model.lower_deg) - 1e-9) & (q <= np.asarray(model.upper_deg) + 1e-9), axis=1)
+    return {rows[k] for k in np.flatnonzero(~inside).tolist()}
 
 
 def _check_record(p: Program, op: int, mode: int, x: int, y: int, z: int) -> str | None:
