@@ -29,6 +29,7 @@ import struct
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -397,8 +398,12 @@ def _verify(p: LoadedProgram, model: RobotModel) -> None:
             raise _Bad(f"constant {i} outside the joint limits: {'; '.join(model.limit_violations(values))}")
     if not all(math.isfinite(x) for x in p.numbers):
         raise _Bad("corrupt: a number is not finite")
+    checkers: dict[tuple[int, int], Callable] = {}  # one per opcode and mode, as _record_checker makes it
     for pc, (op, mode, x, y, z) in enumerate(p.code):
-        problem = _check_record(p, op, mode, x, y, z)
+        check = checkers.get((op, mode))
+        if check is None:
+            check = checkers[(op, mode)] = _record_checker(op, mode)
+        problem = check(p, x, y, z)
         if problem:
             raise _Bad(f"corrupt: instruction {pc}: {problem}")
 
@@ -417,26 +422,49 @@ def _joint_constants_outside(constants, model: RobotModel) -> set[int]:
 
 def _check_record(p: Program, op: int, mode: int, x: int, y: int, z: int) -> str | None:
     """The record's operands, each checked by its role as the ISA table lists them for the record's form."""
+    return _record_checker(op, mode)(p, x, y, z)
+
+
+def _record_checker(op: int, mode: int) -> Callable[[Program, int, int, int], str | None]:
+    """_check_record for one opcode and mode: what depends on them alone is looked up once (a long program
+    has a hundred thousand records of a few kinds)."""
     spec = isa.SPECS.get(op)
     if spec is None:
-        return f"unknown opcode {op}"
+        return _always(f"unknown opcode {op}")
     variant, ky, kz = isa.split_mode(mode)
     form = spec.form_of(variant)
     if form is None:
-        return f"{spec.mnemonic} has a variant" if len(spec.forms) == 1 else f"bad {spec.mnemonic} variant {variant}"
-    fields = {"x": x, "y": y, "z": z, "variant": variant}
+        return _always(f"{spec.mnemonic} has a variant" if len(spec.forms) == 1
+                       else f"bad {spec.mnemonic} variant {variant}")
     kinds = {"x": Kind.NONE, "y": ky, "z": kz, "variant": Kind.NONE}
+    where = f"{spec.mnemonic} {form.keyword}" if form.keyword else spec.mnemonic
+    checks = []
     for o in form.operands:
         if o.role not in isa.VALUE_ROLES and kinds[o.field] is not Kind.NONE:
-            return "unused operand set"  # a mode kind on a field that holds no value
-        where = f"{spec.mnemonic} {form.keyword}" if form.keyword else spec.mnemonic
-        problem = _CHECKS[o.role](p, o, fields[o.field], kinds[o.field], where)
-        if problem:
-            return problem
+            checks.append(None)  # a mode kind on a field that holds no value
+            break
+        checks.append((_CHECKS[o.role], o, o.field, kinds[o.field]))
     used = {o.field for o in form.operands}
-    if any((fields[f] or kinds[f] is not Kind.NONE) for f in ("x", "y", "z") if f not in used):
-        return "unused operand set"
-    return None
+    unused = [f for f in ("x", "y", "z") if f not in used]
+    unused_kind = any(kinds[f] is not Kind.NONE for f in unused)
+
+    def check(p: Program, x: int, y: int, z: int) -> str | None:
+        fields = {"x": x, "y": y, "z": z, "variant": variant}
+        for item in checks:
+            if item is None:
+                return "unused operand set"
+            role_check, o, name, kind = item
+            problem = role_check(p, o, fields[name], kind, where)
+            if problem:
+                return problem
+        if unused_kind or any(fields[f] for f in unused):
+            return "unused operand set"
+        return None
+    return check
+
+
+def _always(problem: str) -> Callable[[Program, int, int, int], str]:
+    return lambda p, x, y, z: problem
 
 
 # One check per operand role: (program, operand spec, field value, its Kind, "IO SET") -> a problem or None.
