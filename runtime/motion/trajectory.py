@@ -262,6 +262,9 @@ class _TimeLimit(Exception):
     pass
 
 
+_TARGET_FIELD = {Op.MOVJ: 2, Op.MOVL: 2, Op.MOVC: 3}  # the record field (x or y) with the target's index
+
+
 class _Recorder:
     def __init__(self, model, start_joints, start_gripper, time_limit_s):
         self.model = model
@@ -287,10 +290,10 @@ class _Recorder:
         debug = getattr(program, "debug", None)
         if debug is None or pc is None or not (0 <= pc < len(program.code)):
             return ""
-        op, _mode, x, y, _z = program.code[pc]
-        index = {Op.MOVJ: x, Op.MOVL: x, Op.MOVC: y}.get(op)
+        record = program.code[pc]
+        field = _TARGET_FIELD.get(record[0])
         names = debug.const_names
-        return names[index] if index is not None and index < len(names) else ""
+        return names[record[field]] if field is not None and record[field] < len(names) else ""
 
     def _left_out(self) -> str:
         """What a time limit leaves out: everything after the last motion instruction shown."""
