@@ -1,6 +1,7 @@
 """Write the offline preview of a long drawing program; print its size and the time of each phase.
 
     .venv/bin/python benchmarks/preview.py [--moves N] [--tolerance-mm T] [--json] [--keep FILE.html]
+                                           [--against ROOT [--repeat R]]
 
 The default, 100 000 moves, is the drawing of a class's pen-plotting lesson; RASM binaries beyond 65 536
 instructions have wide (32-bit) records, so a drawing of a million moves converts, runs and is previewed
@@ -12,7 +13,8 @@ the next with a MoveJ. Its joints come from this arm's IK, so every target is va
 checked and previewed. The phases are those of `postproc prog.py --html preview.html`: convert (read,
 validate, emit), the trajectory (the RASM run through the interpreter and the motion gate), and the page.
 With --gate the drawing's moves go straight to the motion gate (no RASM), and only the trajectory and
-the page are timed.
+the page are timed. `--against ROOT` also times the trajectory by the code of another checkout (say, the
+main branch before a change), each in turn in a fresh process, and prints the ratio.
 """
 from __future__ import annotations
 
@@ -20,6 +22,7 @@ import argparse
 import json
 import math
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -138,6 +141,38 @@ def gate_main(args) -> None:
     print_against_limits(out)
 
 
+# The trajectory of a drawing (converted, then from_conversion: assembled, loaded, run, its markers) by the
+# code of one checkout, in a fresh process: seconds (JSON)
+_TRAJECTORY = """
+import json, sys, time
+sys.path.insert(0, sys.argv[2])
+from postproc import convert
+from postproc.preview.conversion import from_conversion
+from robot_description import load
+model = load()
+result = convert.convert_file(sys.argv[1])
+t0 = time.perf_counter()
+from_conversion(result, model)
+print(json.dumps({"trajectory": time.perf_counter() - t0}))
+"""
+
+
+def side_by_side(source: Path, against: str, repeat: int) -> dict:
+    """The trajectory by this checkout and by `against` in turn (ABAB..., then BABA...): the medians and
+    the median of the per-pair ratios."""
+    here = str(Path(__file__).resolve().parent.parent)
+    runs: dict[str, list[float]] = {"here": [], "against": []}
+    for k in range(repeat):
+        order = (("here", here), ("against", against)) if k % 2 == 0 else (("against", against), ("here", here))
+        for name, root in order:
+            done = subprocess.run([sys.executable, "-W", "ignore", "-c", _TRAJECTORY, str(source), root],
+                                  capture_output=True, text=True, check=True)
+            runs[name].append(json.loads(done.stdout.strip().splitlines()[-1])["trajectory"])
+    return {"root": against, "repeat": repeat, "trajectory_s": round(statistics.median(runs["here"]), 2),
+            "against_trajectory_s": round(statistics.median(runs["against"]), 2),
+            "speedup": round(statistics.median(a / h for h, a in zip(runs["here"], runs["against"])), 2)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--moves", type=int, default=100_000)
@@ -145,6 +180,7 @@ def main() -> None:
     ap.add_argument("--tolerance-mm", type=float, default=None, help="decimation tolerance (default: the preview's)")
     ap.add_argument("--keep", metavar="FILE.html", help="also write the page here")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--against", metavar="ROOT", help="also time the trajectory by the code of this checkout")
     ap.add_argument("--gate", action="store_true",
                     help="record the drawing from the motion gate instead of converting and running it "
                          "(times the trajectory and the page only)")
@@ -172,6 +208,7 @@ def main() -> None:
             t3 = time.perf_counter()
             for k, v in zip(times, (t1 - t0, t2 - t1, t3 - t2, t3 - t0)):
                 times[k].append(v)
+        compared = side_by_side(src, args.against, max(args.repeat, 3)) if args.against else None
     if args.keep:
         Path(args.keep).write_text(page)
     trajectory = preview.trajectory
@@ -181,6 +218,8 @@ def main() -> None:
            "robot_time_s": round(trajectory.duration_s, 1), "segments": len(trajectory.segments),
            "html_bytes": size, "median_s": {k: round(v, 2) for k, v in med.items()}}
     out.update(against_limits(args.moves, med["trajectory"], med["page"], size))
+    if compared:
+        out["against"] = compared
     if args.json:
         print(json.dumps(out))
         return
@@ -188,6 +227,10 @@ def main() -> None:
           f"robot time in {len(trajectory.segments)} servo commands ({trajectory.outcome}); median of {args.repeat}")
     print(f"  convert    {med['convert']:7.2f} s   (postproc's own phases: benchmarks/postproc.py)")
     print_against_limits(out)
+    if compared:
+        print(f"  side by side with {compared['root']}, each in turn in a fresh process (median of "
+              f"{compared['repeat']}): trajectory {compared['trajectory_s']:.2f} s vs "
+              f"{compared['against_trajectory_s']:.2f} s: {compared['speedup']:.2f}x")
 
 
 # What the offline page of a 100 000-move drawing must stay within: at most this big, and the trajectory and
