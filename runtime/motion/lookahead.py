@@ -61,24 +61,36 @@ def plan_linear_run(kin: Kinematics, start_joints, gripper_deg: float, targets: 
 
 def _settle_starts(kin: Kinematics, start: np.ndarray, goal: "_Poses"):
     """(start joints (m,5), their Cartesian poses, branch indices (m,)) of the first m moves whose starts
-    are settled, or None when the first move has no branch."""
+    are settled, or None when the first move has no branch. Each round works out again only the moves whose
+    start moved in the round before."""
     branch0 = planner.path_branch(kin, planner.target_of(kin, start), start)
     if branch0 is None:
         return None
-    ends = _solve(kin, goal, np.full(len(goal.pitch), planner.BRANCHES.index(branch0)))  # a first guess
+    count = len(goal.pitch)
+    ends = _solve(kin, goal, np.full(count, planner.BRANCHES.index(branch0)))  # a first guess
+    starts = np.vstack([start[None, :], ends[:-1]])
+    first = _Poses(np.empty((count, 3)), np.empty(count), np.empty(count))
+    branches = np.full(count, -1)
+    dirty = np.arange(count)
     for _ in range(MAX_ROUNDS):
-        starts = np.vstack([start[None, :], ends[:-1]])
-        starts = starts[: _finite_rows(starts)]
-        first = _Poses(*planner.target_arrays(kin, starts))
-        branches = _branches(kin, first, starts)
-        count = _leading(branches >= 0)
+        starts[dirty[dirty > 0]] = ends[dirty[dirty > 0] - 1]
+        count = min(count, _finite_rows(starts[:count]))
+        dirty = dirty[dirty < count]
+        poses = planner.target_arrays(kin, starts[dirty])
+        first.positions[dirty], first.pitch[dirty], first.roll[dirty] = poses
+        branches[dirty] = _branches(kin, _Poses(*poses), starts[dirty])
+        count = min(count, _leading(branches[:count] >= 0))
         if count == 0:
             return None
-        starts, first, branches = starts[:count], _take(first, count), branches[:count]
-        ends = _solve(kin, _last_samples(first, _take(goal, count)), branches)
-        settled = 1 + _leading(np.all(starts[1:] == ends[:-1], axis=1))  # move i+1 starts where i ends
-        if settled == count:
-            break
+        dirty = dirty[dirty < count]
+        new_ends = _solve(kin, _last_samples(_at(first, dirty), _at(goal, dirty)), branches[dirty])
+        moved = ~np.all(new_ends == ends[dirty], axis=1)  # (a NaN end always counts as moved)
+        ends[dirty] = new_ends
+        dirty = dirty[moved] + 1  # the moves that start where these end
+        dirty = dirty[dirty < count]
+        if not len(dirty):
+            return starts[:count], _take(first, count), branches[:count]
+    settled = int(dirty[0])  # the first move whose start is not settled
     return starts[:settled], _take(first, settled), branches[:settled]
 
 
@@ -102,6 +114,10 @@ def _arrays(targets: Sequence[CartesianTarget]) -> _Poses:
     return _Poses(np.array([t.position_mm for t in targets], dtype=np.float64).reshape(-1, 3),
                   np.array([t.pitch_deg for t in targets], dtype=np.float64),
                   np.array([t.roll_deg for t in targets], dtype=np.float64))
+
+
+def _at(poses: _Poses, rows: np.ndarray) -> _Poses:
+    return _Poses(poses.positions[rows], poses.pitch[rows], poses.roll[rows])
 
 
 def _take(poses: _Poses, count: int) -> _Poses:
