@@ -35,6 +35,72 @@ def joints(q) -> str:
     return "J(" + ", ".join([number(v) for v in (q.tolist() if isinstance(q, np.ndarray) else q)]) + ")"
 
 
+_EXACT_UNITS = 2.0 ** 40  # |value| * 1e4 below this: the product is within 2.5e-4 of the exact one
+_POW10 = 10 ** np.arange(4, dtype=np.int64)[::-1]  # 1000, 100, 10, 1
+
+
+def joints_texts(rows: np.ndarray) -> list[str]:
+    """joints(row) of every row of an (N, k) array, a block of rows at a time (small arrays stay in the cache)."""
+    rows = np.asarray(rows, dtype=np.float64)
+    if rows.ndim != 2 or len(rows) <= _TEXT_BLOCK:
+        return _joints_texts(rows)
+    out: list[str] = []
+    for first in range(0, len(rows), _TEXT_BLOCK):
+        out += _joints_texts(rows[first:first + _TEXT_BLOCK])
+    return out
+
+
+_TEXT_BLOCK = 2048
+
+
+def _joints_texts(rows: np.ndarray) -> list[str]:
+    """joints(row) of every row of an (N, k) array, the same text to the character, written as bytes at once.
+
+    Each value is taken in units of 1e-4: v * 1e4 is off the exact product by at most half a unit in its last
+    place (under 2.5e-4 here), so its nearest integer is the one "%.4f" rounds to unless it lies within 1e-3 of
+    a half. Each number gets ten bytes (sign, four digits, point, four decimals), zero where number() writes
+    nothing (the sign of a positive, leading zeros, trailing decimals), and the zeros are dropped. Rows with a
+    value near a half, of 10 000 or more, or not finite are written by joints() itself."""
+    rows = np.asarray(rows, dtype=np.float64)
+    if rows.ndim != 2 or not rows.size:
+        return [joints(r) for r in rows]
+    units = rows * 1e4
+    with np.errstate(invalid="ignore"):
+        easy = (np.abs(units) < 1e8) & (np.abs(np.abs(units - np.floor(units)) - 0.5) > 1e-3)
+        n = np.where(easy, np.rint(units), 0.0).astype(np.int64)
+    simple = easy.all(axis=1)
+    ok = np.flatnonzero(simple)
+    n = n[ok]
+    size = np.abs(n)
+    whole, decimals = size // 10_000, size % 10_000
+    count, width = n.shape
+    field = np.zeros((count, width, 12), np.uint8)  # sign, 4 digits, point, 4 decimals, 2 separator
+    field[:, :, 0] = np.where(n < 0, ord("-"), 0)
+    digits = (whole[:, :, None] // _POW10) % 10
+    shown = whole[:, :, None] >= _POW10
+    shown[:, :, 3] = True  # a whole part of 0 is written
+    field[:, :, 1:5] = np.where(shown, digits + 48, 0)
+    field[:, :, 5] = np.where(decimals > 0, ord("."), 0)
+    places = (decimals[:, :, None] // _POW10) % 10
+    field[:, :, 6:10] = np.where(decimals[:, :, None] % (_POW10 * 10) > 0, places + 48, 0)
+    field[:, :, 10], field[:, :, 11] = ord(","), ord(" ")
+    field[:, -1, 10], field[:, -1, 11] = ord(")"), ord("\n")
+    line = np.zeros((count, 2 + width * 12), np.uint8)
+    line[:, 0], line[:, 1] = ord("J"), ord("(")
+    line[:, 2:] = field.reshape(count, -1)
+    flat = line.ravel()
+    texts = flat[flat != 0].tobytes().decode("ascii").split("\n")[:-1]
+    if len(ok) == len(rows):
+        return texts
+    out: list[str] = [joints(r) for r in rows] if not len(ok) else [""] * len(rows)
+    if len(ok):
+        for i, text in zip(ok.tolist(), texts):
+            out[i] = text
+        for i in np.flatnonzero(~simple).tolist():
+            out[i] = joints(rows[i])
+    return out
+
+
 def identifier(text: str, prefix: str, used: set[str]) -> str:
     """A RASM name for `text` (letters, digits, _; not a reserved word) that is not in `used`; added to it."""
     base = re.sub(r"[^A-Za-z0-9_]", "_", text)[:64] or prefix  # a binary holds names of 255 bytes
@@ -65,6 +131,7 @@ class TargetNames:
 
     def __init__(self, program: Program, validation: Validation, labels: dict[str, str]):
         self.by_target: dict[int, str] = {}  # id(Target) -> RASM name
+        self.texts = solved_texts(validation)  # id(Target) -> J(...) of its validated joints
         self.definitions: list[tuple[str, str, int, str]] = []  # (RASM name, J(...), first line, source name)
         used = set(labels.values())
         seen: dict[tuple[str, str], str] = {}
@@ -75,10 +142,9 @@ class TargetNames:
                 for target in (ins.via, ins.target):
                     if target is None or not target.name or not target.name.strip():
                         continue
-                    q = validation.joints.get(id(target))
-                    if q is None:
+                    text = self.texts.get(id(target))
+                    if text is None:
                         continue
-                    text = joints(q)
                     key = (target.name, text)
                     if key not in seen:
                         seen[key] = identifier(target.name.strip(), "t", used)
@@ -87,13 +153,25 @@ class TargetNames:
 
     def ref(self, target, q) -> str:
         """How a move writes its target: by name, or in place."""
-        return self.by_target.get(id(target)) or joints(q)
+        return self.by_target.get(id(target)) or self.texts.get(id(target)) or joints(q)
 
     def lines(self) -> list[str]:
         codes = [f".target {name} {text}" for name, text, _, _ in self.definitions]
         width = min(max(CODE_WIDTH, *(len(c) + 1 for c in codes)), 2 * CODE_WIDTH)
         return [code + " " * max(1, width - len(code)) + f"; {line} {source_name}"
                 for code, (_, _, line, source_name) in zip(codes, self.definitions)]
+
+
+def solved_texts(validation: Validation) -> dict[int, str]:
+    """id(Target) -> joints(q) for every target validation solved (all written at once)."""
+    solved = [(key, q) for key, q in validation.joints.items() if q is not None]
+    try:
+        rows = np.array([q for _, q in solved], dtype=np.float64)
+    except ValueError:  # joint vectors of different lengths
+        return {key: joints(q) for key, q in solved}
+    if rows.ndim != 2:
+        return {key: joints(q) for key, q in solved}
+    return dict(zip([key for key, _ in solved], joints_texts(rows)))
 
 
 def _in_output_order(program: Program):
@@ -147,12 +225,13 @@ def _pad(code: str) -> str:
 
 
 def _body(out: list[str], sub, v: Validation, labels: dict[str, str], targets: TargetNames) -> None:
+    found = v.diagnostics.get
     for ins in sub.instructions:
-        for d in v.of(ins):
+        for d in found(id(ins), ()):
             if d.severity == ERROR:
                 along = f" (at {d.at_mm:.1f} mm)" if d.at_mm is not None else ""
                 out.append(f"    ; ERROR: {d.message}{along}")
-        code, note = _instruction(ins, v, labels, targets)
+        code, note = _move(ins, v, targets) if type(ins) is Move else _instruction(ins, v, labels, targets)
         comment = f"; {ins.line} {ins.call}" + (f" {note}" if note else "")
         if code is None:
             out.append(f"    {comment}")
@@ -164,17 +243,7 @@ def _body(out: list[str], sub, v: Validation, labels: dict[str, str], targets: T
 def _instruction(ins, v: Validation, labels, targets: TargetNames) -> tuple[str | None, str]:
     """(RASM code or None, what the comment adds)."""
     if isinstance(ins, Move):
-        end = v.joints.get(id(ins.target))
-        name = _one_line(ins.target.name or "")
-        if end is None or (ins.via is not None and v.joints.get(id(ins.via)) is None):
-            return None, f"{name} (not converted: the target could not be solved)".strip()
-        if ins.kind == "J":
-            return f"MOVJ {targets.ref(ins.target, end)}", name
-        if ins.kind == "L":
-            return f"MOVL {targets.ref(ins.target, end)}", name
-        via_name = _one_line(ins.via.name or "via")
-        return (f"MOVC {targets.ref(ins.via, v.joints[id(ins.via)])}, {targets.ref(ins.target, end)}",
-                f"{via_name} -> {name or 'end'}")
+        return _move(ins, v, targets)
     if isinstance(ins, SetSpeed):
         slots = ["*"] * 4
         slots[SPEED_SLOTS.index(ins.quantity)] = number(ins.value)
@@ -226,6 +295,20 @@ def _instruction(ins, v: Validation, labels, targets: TargetNames) -> tuple[str 
     if isinstance(ins, Unsupported):
         return None, "(not converted)"
     return None, ""
+
+
+def _move(ins: Move, v: Validation, targets: TargetNames) -> tuple[str | None, str]:
+    end = v.joints.get(id(ins.target))
+    name = _one_line(ins.target.name) if ins.target.name else ""
+    if end is None or (ins.via is not None and v.joints.get(id(ins.via)) is None):
+        return None, f"{name} (not converted: the target could not be solved)".strip()
+    if ins.kind == "J":
+        return f"MOVJ {targets.ref(ins.target, end)}", name
+    if ins.kind == "L":
+        return f"MOVL {targets.ref(ins.target, end)}", name
+    via_name = _one_line(ins.via.name or "via")
+    return (f"MOVC {targets.ref(ins.via, v.joints[id(ins.via)])}, {targets.ref(ins.target, end)}",
+            f"{via_name} -> {name or 'end'}")
 
 
 def _xyz(pose: np.ndarray) -> str:

@@ -51,8 +51,9 @@ def posepp_batch(rows: np.ndarray) -> np.ndarray:
     rows = np.asarray(rows, dtype=np.float64).reshape(-1, 6)
 
     def trig(col: int):
-        rad = [math.radians(v) for v in rows[:, col].tolist()]
-        return np.array([math.cos(v) for v in rad]), np.array([math.sin(v) for v in rad])
+        rad = list(map(math.radians, rows[:, col].tolist()))
+        return (np.fromiter(map(math.cos, rad), np.float64, len(rad)),
+                np.fromiter(map(math.sin, rad), np.float64, len(rad)))
 
     (ca, sa), (cb, sb), (cc, sc) = trig(3), trig(4), trig(5)
     m = np.zeros((len(rows), 4, 4))

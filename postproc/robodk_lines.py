@@ -268,14 +268,18 @@ class _Moves:
         m = _MOVE.fullmatch(line)
         if m is not None:
             obj, method, fn, pose, joints, conf = m.groups()
+            if fn is not None and fn not in self.pose_names:
+                return False
             fns, texts = (fn,), (pose, joints, conf)
         else:
             m = _MOVEC.fullmatch(line)
             if m is None:
                 return False
             obj, method, fn1, pose1, j1, fn2, pose2, j2, c1, c2 = m.groups()
+            if (fn1 is not None and fn1 not in self.pose_names) or (fn2 is not None and fn2 not in self.pose_names):
+                return False
             fns, texts = (fn1, fn2), (pose1, j1, pose2, j2, c1, c2)
-        if obj not in fast_objects or any(f is not None and f not in self.pose_names for f in fns):
+        if obj not in fast_objects:
             return False
         if " " in line or "\t" in line:  # p( ) and [ ] hold no number
             texts = tuple(t if t is None or t.strip(" \t") else "" for t in texts)

@@ -557,14 +557,19 @@ def _samples(n: np.ndarray):
     """Per sample of moves with n samples each: (move row, fraction 0..1 along the move)."""
     owner = np.repeat(np.arange(len(n)), n)
     offsets = np.concatenate([[0], np.cumsum(n)[:-1]])
-    k = np.arange(owner.size) - offsets[owner]
-    return owner, k / (n[owner] - 1), offsets
+    k = np.arange(owner.size) - np.repeat(offsets, n)
+    return owner, k / np.repeat(n - 1, n), offsets
+
+
+def _spread(per_move: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """per_move[owner]: each move's row once per sample (a copy in runs, faster than indexing by owner)."""
+    return np.repeat(per_move, n, axis=0)
 
 
 def _joint_paths(kin, options, v, seg, q0, q1, rows) -> None:
     n = np.maximum(2, np.ceil(np.max(np.abs(q1 - q0), axis=1) / options.step_deg).astype(np.int64) + 1)
     owner, t, _ = _samples(n)
-    q = q0[owner] + t[:, None] * (q1 - q0)[owner]
+    q = _spread(q0, n) + t[:, None] * _spread(q1 - q0, n)
     v.samples += len(q)
     bad = _points_bad(kin, q)
     for i, k in _first_per_move(bad, owner):
@@ -613,15 +618,15 @@ def _path_geometry(options, kinds, p0, p1, p2, pitch0, pitch2, roll0, roll2) -> 
 def _cartesian_paths(kin, options, v, seg, rows, q0, q1, geo, pitch0, pitch2, roll0, roll2, pitch1, roll1):
     n = geo["n"]
     owner, t, offsets = _samples(n)
-    pts = geo["p0"][owner] + t[:, None] * (geo["p2"] - geo["p0"])[owner]
-    on_arc = np.flatnonzero(geo["arc"][owner])  # the circle's points only where there is one
+    pts = _spread(geo["p0"], n) + t[:, None] * _spread(geo["p2"] - geo["p0"], n)
+    on_arc = np.flatnonzero(_spread(geo["arc"], n))  # the circle's points only where there is one
     if on_arc.size:
         arc_owner = owner[on_arc]
         phi = geo["sweep"][arc_owner] * t[on_arc]
         pts[on_arc] = geo["centre"][arc_owner] + geo["radius"][arc_owner, None] * (
             np.cos(phi)[:, None] * geo["u"][arc_owner] + np.sin(phi)[:, None] * geo["w"][arc_owner])
-    pitch = pitch0[owner] + t * (pitch2 - pitch0)[owner]
-    roll = roll0[owner] + t * (roll2 - roll0)[owner]
+    pitch = _spread(pitch0, n) + t * _spread(pitch2 - pitch0, n)
+    roll = _spread(roll0, n) + t * _spread(roll2 - roll0, n)
     v.samples += len(pts)
 
     # IK on the branch of each move's start joints
@@ -629,8 +634,8 @@ def _cartesian_paths(kin, options, v, seg, rows, q0, q1, geo, pitch0, pitch2, ro
     r0 = np.radians(q0)
     reach0 = (g.upper_arm_mm * np.sin(r0[:, 1]) + g.forearm_mm * np.sin(r0[:, 1] + r0[:, 2])
               + g.tool_mm * np.cos(r0[:, 1] + r0[:, 2] + r0[:, 3]))
-    flipped = (reach0 < 0)[owner]
-    elbow = np.where(q0[:, 2] < 0, -1, 1)[owner]
+    flipped = _spread(reach0 < 0, n)
+    elbow = _spread(np.where(q0[:, 2] < 0, -1, 1), n)
     q = np.full((len(pts), 5), np.nan)
     ok = np.zeros(len(pts), bool)
     for fl in (False, True):
@@ -645,7 +650,7 @@ def _cartesian_paths(kin, options, v, seg, rows, q0, q1, geo, pitch0, pitch2, ro
         else:
             continue
         break
-    along = t * geo["length"][owner]
+    along = t * _spread(geo["length"], n)
     label = np.where(geo["arc"], "arc", "line")
 
     def report(mask, message):
@@ -666,7 +671,7 @@ def _cartesian_paths(kin, options, v, seg, rows, q0, q1, geo, pitch0, pitch2, ro
     report(ok & (step > options.jump_deg),
            lambda i, k: f"the {label[i]} jumps {step[k]:.1f} deg between IK branches "
                         "(a linear move cannot change the arm's configuration)")
-    safe_q = np.where(ok[:, None], q, q0[owner])
+    safe_q = np.where(ok[:, None], q, _spread(q0, n))
     bad = _points_bad(kin, safe_q)
     report(ok & bad, lambda i, k: f"the {label[i]}: {_point_message(kin, q[k])}")
     for i, k in _first_per_move(ok & (np.abs(q[:, 2]) < options.elbow_singular_deg), owner):
@@ -733,5 +738,6 @@ def _first_per_move(mask: np.ndarray, owner: np.ndarray):
     hits = np.flatnonzero(mask)
     if hits.size == 0:
         return []
-    moves, first = np.unique(owner[hits], return_index=True)
-    return list(zip(moves.tolist(), hits[first].tolist()))
+    moves = owner[hits]  # in order: owner never decreases
+    first = np.flatnonzero(np.diff(moves, prepend=-1))
+    return list(zip(moves[first].tolist(), hits[first].tolist()))
