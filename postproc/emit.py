@@ -130,11 +130,13 @@ class TargetNames:
     other joints later gets a suffix, `home_2`), in the order the code first uses them."""
 
     def __init__(self, program: Program, validation: Validation, labels: dict[str, str]):
+        self.validation = validation
         self.by_target: dict[int, str] = {}  # id(Target) -> RASM name
-        self.texts = solved_texts(validation)  # id(Target) -> J(...) of its validated joints
+        self.texts: dict[int, str] = {}  # id(Target) -> J(...) of the targets of the block being written
         self.definitions: list[tuple[str, str, int, str]] = []  # (RASM name, J(...), first line, source name)
         used = set(labels.values())
         seen: dict[tuple[str, str], str] = {}
+        named = []  # (line, target, joints) in the order the code uses them
         for sub in _in_output_order(program):
             for ins in sub.instructions:
                 if not isinstance(ins, Move):
@@ -142,14 +144,28 @@ class TargetNames:
                 for target in (ins.via, ins.target):
                     if target is None or not target.name or not target.name.strip():
                         continue
-                    text = self.texts.get(id(target))
-                    if text is None:
-                        continue
-                    key = (target.name, text)
-                    if key not in seen:
-                        seen[key] = identifier(target.name.strip(), "t", used)
-                        self.definitions.append((seen[key], text, ins.line, _one_line(target.name)))
-                    self.by_target[id(target)] = seen[key]
+                    q = validation.joints.get(id(target))
+                    if q is not None:
+                        named.append((ins.line, target, q))
+        for (line, target, _), text in zip(named, joints_of([q for _, _, q in named])):
+            key = (target.name, text)
+            if key not in seen:
+                seen[key] = identifier(target.name.strip(), "t", used)
+                self.definitions.append((seen[key], text, line, _one_line(target.name)))
+            self.by_target[id(target)] = seen[key]
+
+    def prepare(self, instructions: list) -> None:
+        """Write the joints of the unnamed targets of these instructions at once, for ref()."""
+        solved = self.validation.joints
+        wanted = []
+        for ins in instructions:
+            if isinstance(ins, Move):
+                for target in (ins.via, ins.target):
+                    if target is not None and id(target) not in self.by_target:
+                        q = solved.get(id(target))
+                        if q is not None:
+                            wanted.append((id(target), q))
+        self.texts = dict(zip([key for key, _ in wanted], joints_of([q for _, q in wanted])))
 
     def ref(self, target, q) -> str:
         """How a move writes its target: by name, or in place."""
@@ -162,16 +178,15 @@ class TargetNames:
                 for code, (_, _, line, source_name) in zip(codes, self.definitions)]
 
 
-def solved_texts(validation: Validation) -> dict[int, str]:
-    """id(Target) -> joints(q) for every target validation solved (all written at once)."""
-    solved = [(key, q) for key, q in validation.joints.items() if q is not None]
+def joints_of(solved: list) -> list[str]:
+    """joints(q) of each joint vector of the list."""
     try:
-        rows = np.array([q for _, q in solved], dtype=np.float64)
+        rows = np.array(solved, dtype=np.float64)
     except ValueError:  # joint vectors of different lengths
-        return {key: joints(q) for key, q in solved}
-    if rows.ndim != 2:
-        return {key: joints(q) for key, q in solved}
-    return dict(zip([key for key, _ in solved], joints_texts(rows)))
+        rows = None
+    if rows is None or rows.ndim != 2:
+        return [joints(q) for q in solved]
+    return joints_texts(rows)
 
 
 def _in_output_order(program: Program):
@@ -226,7 +241,15 @@ def _pad(code: str) -> str:
 
 def _body(out: list[str], sub, v: Validation, labels: dict[str, str], targets: TargetNames) -> None:
     found = v.diagnostics.get
-    for ins in sub.instructions:
+    instructions = sub.instructions
+    for first in range(0, len(instructions), _TEXT_BLOCK):
+        block = instructions[first:first + _TEXT_BLOCK]
+        targets.prepare(block)
+        _block(out, block, v, labels, targets, found)
+
+
+def _block(out: list[str], block: list, v: Validation, labels: dict[str, str], targets: TargetNames, found) -> None:
+    for ins in block:
         for d in found(id(ins), ()):
             if d.severity == ERROR:
                 along = f" (at {d.at_mm:.1f} mm)" if d.at_mm is not None else ""

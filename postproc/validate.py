@@ -17,7 +17,9 @@ the table plane (z < 0 for any of the arm's points) and the keep-out cylinder ar
 from __future__ import annotations
 
 import math
-from collections import defaultdict
+import os
+from collections import defaultdict, deque
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -36,6 +38,8 @@ from .program import (ERROR, NOTE, WARNING, Call, Diagnostic, Grip, Message, Mov
 
 POINT_NAMES = ("shoulder", "elbow", "wrist", "tool point", "tool point")  # J5's origin is the tool point
 CHUNK_SAMPLES = 32_768  # path samples solved at once: bounds memory, and keeps the arrays in the cache
+# threads sampling and solving path chunks ahead of the reports (numpy lets them run at once)
+PATH_THREADS = min(4, os.cpu_count() or 1)
 CHUNK_TARGETS = 32_768  # targets checked at once (their FK and poses are 4x4 matrices each)
 # WAIT's operand is a float64, but the arm's clock sleeps at most threading.TIMEOUT_MAX seconds and a
 # pause of weeks is a slip (pause_ms=1e300): allow what a signed 32-bit millisecond count holds
@@ -498,19 +502,41 @@ def _check_paths(kin, options, v, seg: _Segments, progress, file: str = "<input>
         p2, pitch2, roll2 = target_pitch_roll(kin, end[cart_moves])
         geometry = _path_geometry(options, kinds[cart_moves], p0, p1, p2, pitch0, pitch2, roll0, roll2)
     _refuse_oversampling(file, seg, options, joint_moves, joint_counts, cart_moves, geometry)
-    for chunk in _chunks(joint_moves, joint_counts):
-        _joint_paths(kin, options, v, seg, start[chunk], end[chunk], chunk)
-        done += len(chunk)
-        if progress:
-            progress("paths", done, total)
+    tasks = [(_joint_samples, _joint_report, (kin, options, start[chunk], end[chunk]), chunk)
+             for chunk in _chunks(joint_moves, joint_counts)]
     if geometry is not None:
         for rows in _chunks(np.arange(len(cart_moves)), geometry["n"]):
-            _cartesian_paths(kin, options, v, seg, cart_moves[rows], start[cart_moves[rows]],
-                             end[cart_moves[rows]], {k: a[rows] for k, a in geometry.items()},
-                             pitch0[rows], pitch2[rows], roll0[rows], roll2[rows], pitch1[rows], roll1[rows])
-            done += len(rows)
-            if progress:
-                progress("paths", done, total)
+            args = (kin, options, start[cart_moves[rows]], end[cart_moves[rows]],
+                    {k: a[rows] for k, a in geometry.items()}, pitch0[rows], pitch2[rows], roll0[rows], roll2[rows],
+                    pitch1[rows], roll1[rows])
+            tasks.append((_cartesian_samples, _cartesian_report, args, cart_moves[rows]))
+    for report, args, rows, computed in _computed(tasks):
+        report(v, seg, rows, *args, computed)
+        done += len(rows)
+        if progress:
+            progress("paths", done, total)
+
+
+def _computed(tasks: list):
+    """(report, args, rows, what compute(*args) gave) of each task in order. The sampling and IK of a chunk
+    (numpy, which lets other threads run) is done on a few threads ahead of the reports, which are made
+    one chunk at a time in order, so that every message comes out as it would one chunk after another."""
+    workers = min(PATH_THREADS, len(tasks))
+    if workers <= 1:
+        for compute, report, args, rows in tasks:
+            yield report, args, rows, compute(*args)
+        return
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        ahead = deque()
+        queued = iter(tasks)
+        for compute, report, args, rows in queued:  # keep a few chunks ahead (each holds its samples)
+            ahead.append((report, args, rows, pool.submit(compute, *args)))
+            if len(ahead) > workers:
+                report_, args_, rows_, future = ahead.popleft()
+                yield report_, args_, rows_, future.result()
+        while ahead:
+            report_, args_, rows_, future = ahead.popleft()
+            yield report_, args_, rows_, future.result()
 
 
 def _refuse_oversampling(file, seg, options, joint_moves, joint_counts, cart_moves, geometry) -> None:
@@ -566,12 +592,16 @@ def _spread(per_move: np.ndarray, n: np.ndarray) -> np.ndarray:
     return np.repeat(per_move, n, axis=0)
 
 
-def _joint_paths(kin, options, v, seg, q0, q1, rows) -> None:
+def _joint_samples(kin, options, q0, q1) -> tuple:
     n = np.maximum(2, np.ceil(np.max(np.abs(q1 - q0), axis=1) / options.step_deg).astype(np.int64) + 1)
     owner, t, _ = _samples(n)
     q = _spread(q0, n) + t[:, None] * _spread(q1 - q0, n)
+    return owner, t, q, _points_bad(kin, q)
+
+
+def _joint_report(v, seg, rows, kin, options, q0, q1, computed) -> None:
+    owner, t, q, bad = computed
     v.samples += len(q)
-    bad = _points_bad(kin, q)
     for i, k in _first_per_move(bad, owner):
         ins = seg.ins[rows[i]]
         msg = _point_message(kin, q[k])
@@ -615,7 +645,8 @@ def _path_geometry(options, kinds, p0, p1, p2, pitch0, pitch2, roll0, roll2) -> 
             "arc": arc & ~collinear, "collinear": collinear, "p0": p0, "p2": p2}
 
 
-def _cartesian_paths(kin, options, v, seg, rows, q0, q1, geo, pitch0, pitch2, roll0, roll2, pitch1, roll1):
+def _cartesian_samples(kin, options, q0, q1, geo, pitch0, pitch2, roll0, roll2, pitch1, roll1) -> dict:
+    """The samples of a chunk of linear and circular moves, their IK and what each sample breaks."""
     n = geo["n"]
     owner, t, offsets = _samples(n)
     pts = _spread(geo["p0"], n) + t[:, None] * _spread(geo["p2"] - geo["p0"], n)
@@ -627,7 +658,6 @@ def _cartesian_paths(kin, options, v, seg, rows, q0, q1, geo, pitch0, pitch2, ro
             np.cos(phi)[:, None] * geo["u"][arc_owner] + np.sin(phi)[:, None] * geo["w"][arc_owner])
     pitch = _spread(pitch0, n) + t * _spread(pitch2 - pitch0, n)
     roll = _spread(roll0, n) + t * _spread(roll2 - roll0, n)
-    v.samples += len(pts)
 
     # IK on the branch of each move's start joints
     g = kin.geometry
@@ -650,7 +680,25 @@ def _cartesian_paths(kin, options, v, seg, rows, q0, q1, geo, pitch0, pitch2, ro
         else:
             continue
         break
-    along = t * _spread(geo["length"], n)
+    lower, upper = np.array(kin.model.lower_deg), np.array(kin.model.upper_deg)
+    step = np.zeros(len(q))
+    step[1:] = np.max(np.abs(np.diff(q, axis=0)), axis=1)
+    step[offsets] = 0.0  # no step across moves
+    last = offsets + n - 1
+    return {"n": n, "owner": owner, "offsets": offsets, "q": q, "ok": ok, "along": t * _spread(geo["length"], n),
+            "outside": (ok[:, None] & ((q < lower - 1e-9) | (q > upper + 1e-9))).any(axis=1),
+            "axis": ok & (np.hypot(pts[:, 0], pts[:, 1]) < options.singular_mm), "step": step,
+            "jump": ok & (step > options.jump_deg),
+            "bad": ok & _points_bad(kin, np.where(ok[:, None], q, _spread(q0, n))),
+            "stretched": ok & (np.abs(q[:, 2]) < options.elbow_singular_deg),
+            "last": last, "gap": np.max(np.abs(q[last] - q1), axis=1)}
+
+
+def _cartesian_report(v, seg, rows, kin, options, q0, q1, geo, pitch0, pitch2, roll0, roll2, pitch1, roll1,
+                      c: dict) -> None:
+    """The messages of a chunk's samples (_cartesian_samples), in the order they have always come."""
+    n, owner, offsets, q, ok, along, step = c["n"], c["owner"], c["offsets"], c["q"], c["ok"], c["along"], c["step"]
+    v.samples += len(q)
     label = np.where(geo["arc"], "arc", "line")
 
     def report(mask, message):
@@ -658,30 +706,19 @@ def _cartesian_paths(kin, options, v, seg, rows, q0, q1, geo, pitch0, pitch2, ro
             v.add(seg.ins[rows[i]], ERROR, message(i, k), float(along[k]))
 
     report(~ok, lambda i, k: f"the {label[i]} leaves the arm's reach")
-    lower, upper = np.array(kin.model.lower_deg), np.array(kin.model.upper_deg)
-    outside = ok[:, None] & ((q < lower - 1e-9) | (q > upper + 1e-9))
-    report(outside.any(axis=1), lambda i, k: f"the {label[i]} leaves the joint limits: "
-                                             + "; ".join(kin.model.limit_violations(q[k])))
-    radial = np.hypot(pts[:, 0], pts[:, 1])
-    report(ok & (radial < options.singular_mm),
-           lambda i, k: f"the {label[i]} passes the base axis (singularity: the base angle is undefined)")
-    step = np.zeros(len(q))
-    step[1:] = np.max(np.abs(np.diff(q, axis=0)), axis=1)
-    step[offsets] = 0.0  # no step across moves
-    report(ok & (step > options.jump_deg),
-           lambda i, k: f"the {label[i]} jumps {step[k]:.1f} deg between IK branches "
-                        "(a linear move cannot change the arm's configuration)")
-    safe_q = np.where(ok[:, None], q, _spread(q0, n))
-    bad = _points_bad(kin, safe_q)
-    report(ok & bad, lambda i, k: f"the {label[i]}: {_point_message(kin, q[k])}")
-    for i, k in _first_per_move(ok & (np.abs(q[:, 2]) < options.elbow_singular_deg), owner):
+    report(c["outside"], lambda i, k: f"the {label[i]} leaves the joint limits: "
+                                      + "; ".join(kin.model.limit_violations(q[k])))
+    report(c["axis"], lambda i, k: f"the {label[i]} passes the base axis (singularity: the base angle is undefined)")
+    report(c["jump"], lambda i, k: f"the {label[i]} jumps {step[k]:.1f} deg between IK branches "
+                                   "(a linear move cannot change the arm's configuration)")
+    report(c["bad"], lambda i, k: f"the {label[i]}: {_point_message(kin, q[k])}")
+    for i, k in _first_per_move(c["stretched"], owner):
         v.add(seg.ins[rows[i]], WARNING, f"the {label[i]} passes the elbow singularity (arm stretched)",
               float(along[k]))
 
     # where the path ends against the joints the program gave for its target
-    last = offsets + n - 1
-    gap = np.max(np.abs(q[last] - q1), axis=1)
-    for i in np.flatnonzero(ok[last] & (gap > 0.5)):
+    gap = c["gap"]
+    for i in np.flatnonzero(ok[c["last"]] & (gap > 0.5)):
         if v.status(seg.ins[rows[i]]) != ERROR:
             v.add(seg.ins[rows[i]], ERROR, f"the {label[i]} ends {gap[i]:.1f} deg away from the target's joints: "
                                            "they are on another IK branch than the start")
