@@ -64,12 +64,14 @@ def _joints_texts(rows: np.ndarray) -> list[str]:
     rows = np.asarray(rows, dtype=np.float64)
     if rows.ndim != 2 or not rows.size:
         return [joints(r) for r in rows]
-    units = rows * 1e4
-    with np.errstate(invalid="ignore"):
+    with np.errstate(over="ignore", invalid="ignore"):
+        units = rows * 1e4
         easy = (np.abs(units) < 1e8) & (np.abs(np.abs(units - np.floor(units)) - 0.5) > 1e-3)
         n = np.where(easy, np.rint(units), 0.0).astype(np.int64)
     simple = easy.all(axis=1)
     ok = np.flatnonzero(simple)
+    if not len(ok):
+        return [joints(r) for r in rows]
     n = n[ok]
     size = np.abs(n)
     whole, decimals = size // 10_000, size % 10_000
@@ -92,12 +94,11 @@ def _joints_texts(rows: np.ndarray) -> list[str]:
     texts = flat[flat != 0].tobytes().decode("ascii").split("\n")[:-1]
     if len(ok) == len(rows):
         return texts
-    out: list[str] = [joints(r) for r in rows] if not len(ok) else [""] * len(rows)
-    if len(ok):
-        for i, text in zip(ok.tolist(), texts):
-            out[i] = text
-        for i in np.flatnonzero(~simple).tolist():
-            out[i] = joints(rows[i])
+    out: list[str] = [""] * len(rows)
+    for i, text in zip(ok.tolist(), texts):
+        out[i] = text
+    for i in np.flatnonzero(~simple).tolist():
+        out[i] = joints(rows[i])
     return out
 
 

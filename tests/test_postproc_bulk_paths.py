@@ -1,0 +1,73 @@
+"""The bulk paths of checking and writing are honest: the path check on several threads gives the messages,
+joints and sample count of checking one chunk after another, and the RASM's joint texts written as bytes a
+block at a time are number()'s to the character."""
+from __future__ import annotations
+
+import random
+
+import numpy as np
+import pytest
+
+from postproc import convert, emit, robodk_reader, validate
+from runtime.kinematics import default
+
+from test_postproc_fast_reader import generated_program
+
+
+def _converted(text: str) -> tuple:
+    result = convert.convert_program(robodk_reader.read_text(text, "prog.py"), default())
+    joints = {i.line: (None if (q := result.validation.joints.get(id(i.target))) is None else q.tolist())
+              for _, i in result.program.instructions() if type(i).__name__ == "Move"}
+    return ([d.format("prog.py") for d in result.diagnostics()], joints, result.validation.samples,
+            result.rasm)
+
+
+@pytest.mark.parametrize("seed", (0, 1, 5))
+def test_paths_checked_on_threads_give_what_one_chunk_after_another_gives(seed, monkeypatch):
+    text = generated_program(seed, moves=400, plain=True)
+    monkeypatch.setattr(validate, "CHUNK_SAMPLES", 200)  # many chunks, several in flight at once
+    monkeypatch.setattr(validate, "PATH_THREADS", 1)
+    alone = _converted(text)
+    monkeypatch.setattr(validate, "PATH_THREADS", 3)
+    threaded = _converted(text)
+    assert any("the line" in m or "the arc" in m for m in alone[0])  # paths that break something
+    assert threaded == alone
+
+
+def test_path_progress_comes_in_order_on_threads(monkeypatch):
+    monkeypatch.setattr(validate, "CHUNK_SAMPLES", 200)
+    monkeypatch.setattr(validate, "PATH_THREADS", 3)
+    seen = []
+    program = robodk_reader.read_text(generated_program(1, moves=300, plain=True), "prog.py")
+    validate.validate(program, default(), progress=lambda what, done, total: seen.append((done, total)))
+    assert len(seen) > 5
+    assert [d for d, _ in seen] == sorted(d for d, _ in seen) and seen[-1][0] == seen[-1][1]
+
+
+_EDGES = [0.0, -0.0, 1e-5, -1e-5, 5e-5, -5e-5, -4.999e-5, 0.03125, -0.03125, 0.00015, 2.00005, -2.00005,
+          99.99995, -99.99995, 9999.9999, -9999.9999, 9999.99995, 10_000.0, 1e8, -1e8, 123456789.12345, 2 ** 40 / 1e4,
+          1e16, 1e300, -1e308, float("inf"), float("-inf"), float("nan"), 180.0, -90.0, 0.1, 0.0001]
+
+
+@pytest.mark.parametrize("share", [0.0, 0.05, 0.5, 1.0])
+def test_joint_texts_are_number_to_the_character(share):
+    rng = random.Random(7)
+    rows = np.array([[rng.choice(_EDGES) if rng.random() < share else rng.uniform(-200, 200) * 10 ** rng.randint(-6, 3)
+                      for _ in range(5)] for _ in range(6000)])
+    assert emit.joints_texts(rows) == [emit.joints(r) for r in rows]
+
+
+def test_joint_texts_of_odd_shapes():
+    assert emit.joints_texts(np.zeros((0, 5))) == []
+    assert emit.joints_texts(np.array([[1.5, -2.25]])) == ["J(1.5, -2.25)"]
+    assert emit.joints_of([np.array([1.0, 2.0]), np.array([3.0])]) == ["J(1, 2)", "J(3)"]
+
+
+@pytest.mark.parametrize("seed", (0, 1, 5))
+def test_rasm_written_in_bulk_is_the_rasm_written_a_target_at_a_time(seed, monkeypatch):
+    program = robodk_reader.read_text(generated_program(seed, moves=400, plain=True), "prog.py")
+    result = convert.convert_program(program, default())
+    monkeypatch.setattr(emit, "joints_texts", lambda rows: [emit.joints(r) for r in rows])
+    one_at_a_time = emit.emit(result.program, result.validation, "prog.py", allow_invalid=True)
+    assert result.rasm == one_at_a_time
+    assert result.rasm.count("J(") > 400
