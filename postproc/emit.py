@@ -246,7 +246,9 @@ def _body(out: list[str], sub, v: Validation, labels: dict[str, str], targets: T
     for first in range(0, len(instructions), _TEXT_BLOCK):
         block = instructions[first:first + _TEXT_BLOCK]
         targets.prepare(block)
-        _block(out, block, v, labels, targets, found)
+        lines: list[str] = []
+        _block(lines, block, v, labels, targets, found)
+        out.append("\n".join(lines))  # a block's lines as one text: a long program's lines are not all held
 
 
 def _block(out: list[str], block: list, v: Validation, labels: dict[str, str], targets: TargetNames, found) -> None:

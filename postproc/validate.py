@@ -495,41 +495,43 @@ def _check_paths(kin, options, v, seg: _Segments, progress, file: str = "<input>
     done = 0
     joint_counts = (np.max(np.abs(end[joint_moves] - start[joint_moves]), axis=1) / options.step_deg
                     if joint_moves.size else np.zeros(0))
-    geometry = None
+    sizes = None  # per linear or circular move: its sample count, and by length and by angle
     if cart_moves.size:
-        p0, pitch0, roll0 = target_pitch_roll(kin, start[cart_moves])
-        p1, pitch1, roll1 = target_pitch_roll(kin, via[cart_moves])
-        p2, pitch2, roll2 = target_pitch_roll(kin, end[cart_moves])
-        geometry = _path_geometry(options, kinds[cart_moves], p0, p1, p2, pitch0, pitch2, roll0, roll2)
-    _refuse_oversampling(file, seg, options, joint_moves, joint_counts, cart_moves, geometry)
-    tasks = [(_joint_samples, _joint_report, (kin, options, start[chunk], end[chunk]), chunk)
-             for chunk in _chunks(joint_moves, joint_counts)]
-    if geometry is not None:
-        for rows in _chunks(np.arange(len(cart_moves)), geometry["n"]):
-            args = (kin, options, start[cart_moves[rows]], end[cart_moves[rows]],
-                    {k: a[rows] for k, a in geometry.items()}, pitch0[rows], pitch2[rows], roll0[rows], roll2[rows],
-                    pitch1[rows], roll1[rows])
-            tasks.append((_cartesian_samples, _cartesian_report, args, cart_moves[rows]))
-    for report, args, rows, computed in _computed(tasks):
+        parts = []  # a slice at a time: the whole geometry of every move is not held at once
+        for rows in np.array_split(cart_moves, -(-len(cart_moves) // CHUNK_TARGETS)):
+            geo = _cartesian_geometry(kin, options, kinds[rows], start[rows], via[rows], end[rows])[0]
+            parts.append({key: geo[key] for key in ("n", "by_mm", "by_deg")})
+        sizes = {key: np.concatenate([part[key] for part in parts]) for key in ("n", "by_mm", "by_deg")}
+    _refuse_oversampling(file, seg, options, joint_moves, joint_counts, cart_moves, sizes)
+
+    def tasks():  # made as they are taken, so that only the chunks in flight are held
+        for chunk in _chunks(joint_moves, joint_counts):
+            yield _joint_samples, _joint_report, (kin, options, start[chunk], end[chunk]), chunk
+        if sizes is not None:
+            for rows in _chunks(np.arange(len(cart_moves)), sizes["n"]):
+                moves = cart_moves[rows]
+                yield (_cartesian_samples, _cartesian_report,
+                       (kin, options, kinds[moves], start[moves], via[moves], end[moves]), moves)
+
+    for report, args, rows, computed in _computed(tasks()):
         report(v, seg, rows, *args, computed)
         done += len(rows)
         if progress:
             progress("paths", done, total)
 
 
-def _computed(tasks: list):
+def _computed(tasks):
     """(report, args, rows, what compute(*args) gave) of each task in order. The sampling and IK of a chunk
     (numpy, which lets other threads run) is done on a few threads ahead of the reports, which are made
     one chunk at a time in order, so that every message comes out as it would one chunk after another."""
-    workers = min(PATH_THREADS, len(tasks))
+    workers = PATH_THREADS
     if workers <= 1:
         for compute, report, args, rows in tasks:
             yield report, args, rows, compute(*args)
         return
     with ThreadPoolExecutor(max_workers=workers) as pool:
         ahead = deque()
-        queued = iter(tasks)
-        for compute, report, args, rows in queued:  # keep a few chunks ahead (each holds its samples)
+        for compute, report, args, rows in tasks:  # keep a few chunks ahead (each holds its samples)
             ahead.append((report, args, rows, pool.submit(compute, *args)))
             if len(ahead) > workers:
                 report_, args_, rows_, future = ahead.popleft()
@@ -539,12 +541,22 @@ def _computed(tasks: list):
             yield report_, args_, rows_, future.result()
 
 
-def _refuse_oversampling(file, seg, options, joint_moves, joint_counts, cart_moves, geometry) -> None:
+def _cartesian_geometry(kin, options, kinds, q0, qv, q1) -> tuple:
+    """The geometry of linear and circular moves (_path_geometry) and the pitch and roll at their start, via
+    and end. Every row is its own: a chunk's is the same as the whole program's, row for row."""
+    p0, pitch0, roll0 = target_pitch_roll(kin, q0)
+    p1, pitch1, roll1 = target_pitch_roll(kin, qv)
+    p2, pitch2, roll2 = target_pitch_roll(kin, q1)
+    return _path_geometry(options, kinds, p0, p1, p2, pitch0, pitch2, roll0, roll2), (pitch0, pitch2, roll0, roll2,
+                                                                                   pitch1, roll1)
+
+
+def _refuse_oversampling(file, seg, options, joint_moves, joint_counts, cart_moves, sizes) -> None:
     """Refuse steps so fine that a move, or the program, would take more path samples than can be checked
     (each sample is solved and held in memory; the robot's planner refuses a move of more samples too)."""
     moves = [(joint_moves, np.zeros(len(joint_moves)), joint_counts)]
-    if geometry is not None:
-        moves.append((cart_moves, geometry["by_mm"], geometry["by_deg"]))
+    if sizes is not None:
+        moves.append((cart_moves, sizes["by_mm"], sizes["by_deg"]))
     total = 0.0
     for rows, by_mm, by_deg in moves:
         if not len(rows):
@@ -645,8 +657,10 @@ def _path_geometry(options, kinds, p0, p1, p2, pitch0, pitch2, roll0, roll2) -> 
             "arc": arc & ~collinear, "collinear": collinear, "p0": p0, "p2": p2}
 
 
-def _cartesian_samples(kin, options, q0, q1, geo, pitch0, pitch2, roll0, roll2, pitch1, roll1) -> dict:
+def _cartesian_samples(kin, options, kinds, q0, qv, q1) -> dict:
     """The samples of a chunk of linear and circular moves, their IK and what each sample breaks."""
+    geo, turns = _cartesian_geometry(kin, options, kinds, q0, qv, q1)
+    pitch0, pitch2, roll0, roll2, _, _ = turns
     n = geo["n"]
     owner, t, offsets = _samples(n)
     pts = _spread(geo["p0"], n) + t[:, None] * _spread(geo["p2"] - geo["p0"], n)
@@ -685,7 +699,7 @@ def _cartesian_samples(kin, options, q0, q1, geo, pitch0, pitch2, roll0, roll2, 
     step[1:] = np.max(np.abs(np.diff(q, axis=0)), axis=1)
     step[offsets] = 0.0  # no step across moves
     last = offsets + n - 1
-    return {"n": n, "owner": owner, "offsets": offsets, "q": q, "ok": ok, "along": t * _spread(geo["length"], n),
+    return {"geo": geo, "turns": turns, "n": n, "owner": owner, "offsets": offsets, "q": q, "ok": ok, "along": t * _spread(geo["length"], n),
             "outside": (ok[:, None] & ((q < lower - 1e-9) | (q > upper + 1e-9))).any(axis=1),
             "axis": ok & (np.hypot(pts[:, 0], pts[:, 1]) < options.singular_mm), "step": step,
             "jump": ok & (step > options.jump_deg),
@@ -694,9 +708,10 @@ def _cartesian_samples(kin, options, q0, q1, geo, pitch0, pitch2, roll0, roll2, 
             "last": last, "gap": np.max(np.abs(q[last] - q1), axis=1)}
 
 
-def _cartesian_report(v, seg, rows, kin, options, q0, q1, geo, pitch0, pitch2, roll0, roll2, pitch1, roll1,
-                      c: dict) -> None:
+def _cartesian_report(v, seg, rows, kin, options, kinds, q0, qv, q1, c: dict) -> None:
     """The messages of a chunk's samples (_cartesian_samples), in the order they have always come."""
+    geo = c["geo"]
+    pitch0, pitch2, roll0, roll2, pitch1, roll1 = c["turns"]
     n, owner, offsets, q, ok, along, step = c["n"], c["owner"], c["offsets"], c["q"], c["ok"], c["along"], c["step"]
     v.samples += len(q)
     label = np.where(geo["arc"], "arc", "line")
