@@ -221,7 +221,7 @@ def split(lines: list[str], pose_names: dict, fast_objects: set[str]):
         else:
             fast = parse_line(line, pose_names, moves=False)
         if fast is not None and fast[1] in fast_objects:
-            fast_lines[number] = fast
+            fast_lines[number] = (fast[0], number, *fast[1:])
     moves.flush()
     items = []
     start = None
@@ -231,7 +231,7 @@ def split(lines: list[str], pose_names: dict, fast_objects: set[str]):
             if start is not None:
                 items.append(("code", start, number - 1))
                 start = None
-            items.append((fast[0], number, *fast[1:]))
+            items.append(fast)
         elif start is None:
             start = number
     if start is not None:
@@ -364,8 +364,8 @@ class _Moves:
         lines = [found[k][0] for k in members]
         obj = [found[k][1] for k in members]
         if bulk:
-            return {line: ("move", o, method, args) for line, o, args in zip(lines, obj, zip(*columns))}
-        return {line: ("call", o, method, list(args)) for line, o, args in zip(lines, obj, zip(*columns))}
+            return {line: ("move", line, o, method, args) for line, o, args in zip(lines, obj, zip(*columns))}
+        return {line: ("call", line, o, method, list(args)) for line, o, args in zip(lines, obj, zip(*columns))}
 
     def _one_by_one(self, found: list[tuple]) -> dict[int, tuple]:
         """The slow way, when some move's numbers do not pass the check in bulk."""
@@ -382,7 +382,7 @@ class _Moves:
                         args.append(values)
             except _NotFast:
                 continue
-            out[number] = ("call", obj, method, args)
+            out[number] = ("call", number, obj, method, args)
         return out
 
 

@@ -165,7 +165,8 @@ class _Reader:
 
     # statements
     def read(self, items: list, trees: dict) -> Program:
-        for item in items:
+        for k, item in enumerate(items):
+            items[k] = None  # each item's tuples go as it is read (a long program's would double the moves)
             if item[0] == "code":
                 for stmt in trees[item[1]].body:
                     self._stmt(stmt)

@@ -488,7 +488,7 @@ def _check_paths(kin, options, v, seg: _Segments, progress, file: str = "<input>
     start, via, end = (np.array(x, dtype=np.float64) for x in (seg.start, seg.via, seg.end))
     # joints beyond any limit (j1 = 1e39 in a target list) are an error of the target already; sampling
     # the path to them, a sample per degree, would not end
-    sane = np.max(np.abs(np.stack([start, via, end])), axis=(0, 2)) <= 720.0
+    sane = np.logical_and.reduce([np.max(np.abs(q), axis=1) <= 720.0 for q in (start, via, end)])
     joint_moves = np.flatnonzero((kinds == "J") & sane)
     cart_moves = np.flatnonzero((kinds != "J") & sane)
     total = len(kinds)
