@@ -33,7 +33,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from postproc import convert, poses, robodk_reader  # noqa: E402
-from postproc.validate import Options, validate  # noqa: E402
+from postproc.validate import PATH_THREADS, Options, validate  # noqa: E402
 from postproc.emit import emit  # noqa: E402
 from runtime.kinematics import default  # noqa: E402
 from runtime.motion import planner  # noqa: E402
@@ -172,7 +172,9 @@ def main() -> None:
         path = Path(tmp) / "bench.py"
         path.write_text(text)
         times = {"read": [], "validate": [], "emit": [], "total": []}
+        program = validation = rasm = None
         for _ in range(args.repeat):
+            program = validation = rasm = None  # each conversion alone, as one run of postproc holds one
             with convert.no_gc():  # as convert_file does
                 t0 = time.perf_counter()
                 program = robodk_reader.read_file(path)
@@ -202,7 +204,7 @@ def main() -> None:
            "vectorised_per_move_ms": round(vector_per_path * 1e3, 4),
            "speedup_vs_one_at_a_time": round(per_move_loop / vector_per_path, 1),
             "one_at_a_time_estimate_s": round(per_move_loop * linear * 2 + med["read"] + med["emit"], 1),
-            "kinematics": kin.backend, "kernel": kin.kernel}
+            "kinematics": kin.backend, "kernel": kin.kernel, "path_threads": PATH_THREADS}
     if args.moves == 100_000:
         out["speedup_vs_before"] = {k: round(BEFORE_S[k] / med[k], 1) for k in BEFORE_S}
     if compared:
@@ -213,7 +215,7 @@ def main() -> None:
         return
     print(f"postproc benchmark: {moves} moves ({out['lines']} lines), {validation.samples} path samples, "
           f"{result.errors} errors; median of {args.repeat}; kinematics {kin.backend}"
-          + (f" (kernel {kin.kernel})" if kin.kernel else ""))
+          + (f" (kernel {kin.kernel})" if kin.kernel else "") + f"; paths solved on {PATH_THREADS} thread(s)")
     for k in ("read", "validate", "emit", "total"):
         before = f"   before {BEFORE_S[k]:5.1f} s: {BEFORE_S[k] / med[k]:4.1f}x" if "speedup_vs_before" in out else ""
         print(f"  {k:9s} {med[k]:7.3f} s{before}")
