@@ -403,31 +403,38 @@ def _decimals(joined: str) -> np.ndarray | None:
     """float() of every comma-separated number of `joined` (which passed _plain_numbers), to the bit, for
     numbers written as [sign] digits [. digits] with at most 15 digits: the digits as one integer M < 2**53
     and 10**k (k <= 15) are exact floats, so M / 10**k is the correctly rounded value float() gives. None
-    for anything else (exponents, longer numbers, malformed text): the caller uses float() then."""
+    for anything else (exponents, longer numbers, malformed text): the caller uses float() then.
+
+    Only the checks look at every character; the value is made from the digits alone, each times the power
+    of ten of its place in its number."""
     if not joined:
         return np.zeros(0)
     b = np.frombuffer(joined.encode("ascii"), np.uint8)
     if b[0] == 44 or b[-1] == 44 or np.any((b | 32) == 101):  # an empty number, or an exponent
         return None
-    ends = np.flatnonzero(b == 44)
+    ends = np.flatnonzero(b == 44)  # the commas
     starts = np.concatenate([[0], ends + 1])
-    first = np.zeros(len(b), bool)
-    first[starts] = True
-    digit = (b >= 48) & (b <= 57)
-    dot = b == 46
-    if np.any(((b == 43) | (b == 45)) & ~first):  # a sign only in front
+    stops = np.append(ends, len(b))  # one past each number's last character
+    signed = (b == 43) | (b == 45)
+    if np.count_nonzero(signed) != np.count_nonzero(signed[starts]):  # a sign only in front
         return None
-    count = np.add.reduceat(digit.astype(np.int32), starts)
-    if count.min() < 1 or count.max() > 15 or np.add.reduceat(dot.astype(np.int32), starts).max() > 1:
+    dots = np.flatnonzero(b == 46)
+    holder = np.searchsorted(stops, dots)  # the number each point is in
+    if holder.size and np.any(np.diff(holder) == 0):  # two points in one number
         return None
-    seen = np.cumsum(digit, dtype=np.int32)  # digits up to here
-    owner = np.cumsum(first, dtype=np.int32) - 1  # the number each character belongs to
-    total = seen[np.append(ends - 1, len(b) - 1)]  # digits up to the end of each number
-    after = total[owner] - seen  # digits after this character in its number
-    mantissa = np.add.reduceat(np.where(digit, (b - 48) * _UNITS[np.minimum(after, 15)], 0), starts)
-    places = np.zeros(len(starts), np.int32)
-    dots = np.flatnonzero(dot)
-    places[owner[dots]] = after[dots]
+    has_sign = signed[starts]
+    count = stops - starts - has_sign  # digits: every other character of a number is one
+    count[holder] -= 1
+    if count.min() < 1 or count.max() > 15:
+        return None
+    digit = b - 48  # a digit's value; other characters wrap around past 9
+    digits = digit[digit < 10].astype(np.int64)
+    count = count.astype(np.int32)  # (int32: np.repeat of int64 is several times slower)
+    last = np.cumsum(count, dtype=np.int32) - 1  # each number's last digit among the digits
+    place = np.repeat(last, count) - np.arange(len(digits), dtype=np.int32)  # digits after this one in its number
+    mantissa = np.add.reduceat(digits * _UNITS[place], np.concatenate([[0], last[:-1] + 1]))
+    places = np.zeros(len(starts), np.int64)
+    places[holder] = stops[holder] - dots - 1
     values = mantissa / _POW10[places]
     negative = b[starts] == 45
     values[negative] = -values[negative]

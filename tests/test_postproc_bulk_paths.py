@@ -1,6 +1,6 @@
-"""The bulk paths of checking and writing are honest: the path check on several threads gives the messages,
-joints and sample count of checking one chunk after another, and the RASM's joint texts written as bytes a
-block at a time are number()'s to the character."""
+"""The bulk paths of reading, checking and writing are honest: the path check on several threads gives the
+messages, joints and sample count of checking one chunk after another, the RASM's joint texts written as bytes
+a block at a time are number()'s to the character, and the numbers read in bulk are float()'s to the bit."""
 from __future__ import annotations
 
 import random
@@ -8,7 +8,7 @@ import random
 import numpy as np
 import pytest
 
-from postproc import convert, emit, robodk_reader, validate
+from postproc import convert, emit, robodk_lines, robodk_reader, validate
 from runtime.kinematics import default
 
 from test_postproc_fast_reader import generated_program
@@ -71,3 +71,23 @@ def test_rasm_written_in_bulk_is_the_rasm_written_a_target_at_a_time(seed, monke
     one_at_a_time = emit.emit(result.program, result.validation, "prog.py", allow_invalid=True)
     assert result.rasm == one_at_a_time
     assert result.rasm.count("J(") > 400
+
+
+def test_bulk_numbers_refuse_every_malformed_text_and_read_the_rest_as_float_does():
+    """robodk_lines._decimals on random texts of digits, points, signs and commas: None, or float() of each
+    number to the bit; never a value where float() refuses a number."""
+    rng = random.Random(11)
+    read = 0
+    for _ in range(20000):
+        text = "".join(rng.choice("0123456789.,+-" if rng.random() < 0.3 else "0123456789.,")
+                       for _ in range(rng.randint(1, 40)))
+        values = robodk_lines._decimals(text)
+        try:
+            expected = np.array([float(t) for t in text.split(",")])
+        except ValueError:
+            assert values is None, text
+            continue
+        if values is not None:
+            assert values.tobytes() == expected.tobytes(), text
+            read += 1
+    assert read > 2000
