@@ -252,7 +252,15 @@ def _body(out: list[str], sub, v: Validation, labels: dict[str, str], targets: T
 
 
 def _block(out: list[str], block: list, v: Validation, labels: dict[str, str], targets: TargetNames, found) -> None:
+    texts = targets.texts.get
     for ins in block:
+        if type(ins) is Move and ins.via is None and ins.kind in _PLAIN_MOVES and not found(id(ins)):
+            target = ins.target
+            ref = None if target.name else texts(id(target))  # a text only for solved joints
+            if ref is not None:  # an unnamed target: what _move writes for it, without the calls
+                line = _PLAIN_MOVES[ins.kind] + ref
+                out.append(f"{line}{' ' * max(1, CODE_WIDTH - len(line))}; {ins.line} {ins.call}")
+                continue
         for d in found(id(ins), ()):
             if d.severity == ERROR:
                 along = f" (at {d.at_mm:.1f} mm)" if d.at_mm is not None else ""
@@ -264,6 +272,9 @@ def _block(out: list[str], block: list, v: Validation, labels: dict[str, str], t
         else:
             line = f"    {code}"
             out.append(line + _pad(line) + comment)
+
+
+_PLAIN_MOVES = {"J": "    MOVJ ", "L": "    MOVL "}
 
 
 def _instruction(ins, v: Validation, labels, targets: TargetNames) -> tuple[str | None, str]:

@@ -68,6 +68,7 @@ def test_rasm_written_in_bulk_is_the_rasm_written_a_target_at_a_time(seed, monke
     program = robodk_reader.read_text(generated_program(seed, moves=400, plain=True), "prog.py")
     result = convert.convert_program(program, default())
     monkeypatch.setattr(emit, "joints_texts", lambda rows: [emit.joints(r) for r in rows])
+    monkeypatch.setattr(emit, "_PLAIN_MOVES", {})  # every move through _move, not the unnamed moves' shortcut
     one_at_a_time = emit.emit(result.program, result.validation, "prog.py", allow_invalid=True)
     assert result.rasm == one_at_a_time
     assert result.rasm.count("J(") > 400
