@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -27,8 +27,7 @@ MAX_STEP_DEG = 20.0  # a joint turning more than this between path samples 1 mm 
 MAX_PATH_SAMPLES = 100_000  # far beyond any path in the arm's reach; a target 1e12 mm away must not allocate
 
 
-@dataclass(frozen=True)
-class Segment:
+class Segment(NamedTuple):  # a named tuple, not a dataclass: a long program's preview makes ~10^5 of them
     """Move every joint linearly to `joints_deg` (and the gripper to `gripper_deg`) in `duration_s`."""
 
     joints_deg: tuple[float, ...]

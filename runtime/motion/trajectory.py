@@ -11,7 +11,7 @@ from __future__ import annotations
 import bisect
 import re
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -30,8 +30,7 @@ DEFAULT_TIME_LIMIT_S: float | None = None
 DEFAULT_STEP_BUDGET = 2_000_000
 
 
-@dataclass(frozen=True)
-class TimedSegment:
+class TimedSegment(NamedTuple):  # named tuples, not dataclasses: ~10^5 of each in a long program's preview
     """One command as the servos got it: from `start_joints` at `start_s`, a planner Segment."""
 
     start_s: float
@@ -44,8 +43,7 @@ class TimedSegment:
         return self.start_s + self.segment.duration_s
 
 
-@dataclass(frozen=True)
-class Event:
+class Event(NamedTuple):
     """Something the program did at a time: a finished motion instruction, a signal, the end."""
 
     time_s: float
