@@ -124,7 +124,8 @@ class MotionGate:
         if not self._planned:
             return None
         move = self._planned.popleft()
-        if ((move.target is target or move.target == target) and move.speed == speed and not self.manual
+        if ((move.target is target or move.target == target) and (move.speed is speed or move.speed == speed)
+                and not self.manual
                 and move.gripper_deg == self._gripper and move.start_joints == tuple(self._joints.tolist())):
             return move
         self._planned.clear()

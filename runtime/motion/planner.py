@@ -386,6 +386,6 @@ def interpolate_values(start, segment: Segment, start_gripper: float,
                        elapsed_s: float) -> tuple[tuple[float, ...], float]:
     """interpolate as plain floats (the same arithmetic), for the recorder that keeps every command."""
     f = 1.0 if segment.duration_s <= 0 else min(1.0, max(0.0, elapsed_s / segment.duration_s))
-    start = start.tolist() if isinstance(start, np.ndarray) else [float(v) for v in start]
+    start = start.tolist() if isinstance(start, np.ndarray) else start
     joints = tuple([s + f * (e - s) for s, e in zip(start, segment.joints_deg)])
     return joints, start_gripper + f * (segment.gripper_deg - start_gripper)
