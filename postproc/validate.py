@@ -513,32 +513,45 @@ def _check_paths(kin, options, v, seg: _Segments, progress, file: str = "<input>
                 yield (_cartesian_samples, _cartesian_report,
                        (kin, options, kinds[moves], start[moves], via[moves], end[moves]), moves)
 
-    for report, args, rows, computed in _computed(tasks()):
+    samples = float(np.sum(joint_counts)) + (float(np.sum(sizes["n"])) if sizes is not None else 0.0)
+    for report, args, rows, computed in _computed(tasks(), samples > 2 * CHUNK_SAMPLES):
         report(v, seg, rows, *args, computed)
         done += len(rows)
         if progress:
             progress("paths", done, total)
 
 
-def _computed(tasks):
-    """(report, args, rows, what compute(*args) gave) of each task in order. The sampling and IK of a chunk
-    (numpy, which lets other threads run) is done on a few threads ahead of the reports, which are made
-    one chunk at a time in order, so that every message comes out as it would one chunk after another."""
-    workers = PATH_THREADS
-    if workers <= 1:
+def _computed(tasks, threaded: bool):
+    """(report, args, rows, what compute(*args) gave) of each task in order. `threaded`: the sampling and IK
+    of a chunk (numpy, which lets other threads run) is done on a few threads ahead of the reports, which
+    are made one chunk at a time in order, so that every message comes out as it would one chunk after
+    another."""
+    pool = _path_pool() if threaded and PATH_THREADS > 1 else None  # none for a few chunks' worth of samples
+    if pool is None:
         for compute, report, args, rows in tasks:
             yield report, args, rows, compute(*args)
         return
-    with ThreadPoolExecutor(max_workers=workers) as pool:
+    with pool:
         ahead = deque()
-        for compute, report, args, rows in tasks:  # keep a few chunks ahead (each holds its samples)
+        for compute, report, args, rows in tasks:  # a few chunks ahead (each holds its samples)
             ahead.append((report, args, rows, pool.submit(compute, *args)))
-            if len(ahead) > workers:
+            if len(ahead) > PATH_THREADS:
                 report_, args_, rows_, future = ahead.popleft()
                 yield report_, args_, rows_, future.result()
         while ahead:
             report_, args_, rows_, future = ahead.popleft()
             yield report_, args_, rows_, future.result()
+
+
+def _path_pool() -> ThreadPoolExecutor | None:
+    """Threads for the path chunks, or None where none can be started (a process near its memory limit)."""
+    pool = ThreadPoolExecutor(max_workers=PATH_THREADS, thread_name_prefix="paths")
+    try:
+        pool.submit(int).result()  # starts a thread now, while falling back costs nothing
+    except RuntimeError:
+        pool.shutdown(wait=False)
+        return None
+    return pool
 
 
 def _cartesian_geometry(kin, options, kinds, q0, qv, q1) -> tuple:

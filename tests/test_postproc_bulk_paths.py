@@ -92,3 +92,27 @@ def test_bulk_numbers_refuse_every_malformed_text_and_read_the_rest_as_float_doe
             assert values.tobytes() == expected.tobytes(), text
             read += 1
     assert read > 2000
+
+
+def test_a_short_program_is_checked_without_threads(monkeypatch):
+    """A short program (and the one-move checks an --execute child makes under its memory limit) starts none."""
+    def no_threads(*_args, **_kwargs):
+        raise AssertionError("a thread pool was made for a few chunks of samples")
+    monkeypatch.setattr(validate, "ThreadPoolExecutor", no_threads)
+    monkeypatch.setattr(validate, "PATH_THREADS", 3)
+    program = robodk_reader.read_text(generated_program(0, moves=20, plain=True), "prog.py")
+    assert validate.validate(program, default()).samples > 0
+
+
+def test_paths_are_checked_without_threads_where_none_can_start(monkeypatch):
+    text = generated_program(1, moves=300, plain=True)
+    monkeypatch.setattr(validate, "CHUNK_SAMPLES", 200)
+    monkeypatch.setattr(validate, "PATH_THREADS", 1)
+    alone = _converted(text)
+
+    class NoThread(validate.ThreadPoolExecutor):
+        def submit(self, *_args, **_kwargs):
+            raise RuntimeError("can't start new thread")
+    monkeypatch.setattr(validate, "ThreadPoolExecutor", NoThread)
+    monkeypatch.setattr(validate, "PATH_THREADS", 3)
+    assert _converted(text) == alone
