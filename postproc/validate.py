@@ -324,8 +324,7 @@ def _points_bad(kin: Kinematics, q: np.ndarray) -> np.ndarray:
     computed one point at a time on flat arrays, and the distance from the base axis only for the points
     low enough to be inside: path checks call this for millions of samples."""
     m, g = kin.model, kin.geometry
-    r = _radians(q)
-    c1, s1 = np.cos(r[:, 0]), np.sin(r[:, 0])
+    r = _radians(q[:, :4])  # J5 turns no point
     a2 = r[:, 1]
     a3 = a2 + r[:, 2]
     pitch = a3 + r[:, 3]
@@ -341,8 +340,9 @@ def _points_bad(kin: Kinematics, q: np.ndarray) -> np.ndarray:
         bad[:] = True
     for u, w in ((u1, w1), (u2, w2), (u3, w3)):  # the shoulder sits on the base: not a keep-out point
         low = np.flatnonzero(w < m.base_keepout_top_mm)
-        if low.size:
-            radius = np.hypot(c1[low] * u[low], s1[low] * u[low])
+        if low.size:  # the base angle's cosine and sine only there (elementwise: the same bits)
+            base = r[low, 0]
+            radius = np.hypot(np.cos(base) * u[low], np.sin(base) * u[low])
             bad[low[radius < m.base_keepout_radius_mm]] = True
     return bad
 
@@ -712,7 +712,8 @@ def _cartesian_samples(kin, options, kinds, q0, qv, q1) -> dict:
     step[1:] = np.max(np.abs(np.diff(q, axis=0)), axis=1)
     step[offsets] = 0.0  # no step across moves
     last = offsets + n - 1
-    return {"geo": geo, "turns": turns, "n": n, "owner": owner, "offsets": offsets, "q": q, "ok": ok, "along": t * _spread(geo["length"], n),
+    return {"geo": geo, "via": _via_offsets(kin, geo, qv, *turns), "n": n, "owner": owner, "offsets": offsets,
+            "q": q, "ok": ok, "along": t * _spread(geo["length"], n),
             "outside": (ok[:, None] & ((q < lower - 1e-9) | (q > upper + 1e-9))).any(axis=1),
             "axis": ok & (np.hypot(pts[:, 0], pts[:, 1]) < options.singular_mm), "step": step,
             "jump": ok & (step > options.jump_deg),
@@ -724,7 +725,6 @@ def _cartesian_samples(kin, options, kinds, q0, qv, q1) -> dict:
 def _cartesian_report(v, seg, rows, kin, options, kinds, q0, qv, q1, c: dict) -> None:
     """The messages of a chunk's samples (_cartesian_samples), in the order they have always come."""
     geo = c["geo"]
-    pitch0, pitch2, roll0, roll2, pitch1, roll1 = c["turns"]
     n, owner, offsets, q, ok, along, step = c["n"], c["owner"], c["offsets"], c["q"], c["ok"], c["along"], c["step"]
     v.samples += len(q)
     label = np.where(geo["arc"], "arc", "line")
@@ -753,23 +753,27 @@ def _cartesian_report(v, seg, rows, kin, options, kinds, q0, qv, q1, c: dict) ->
     for i in np.flatnonzero(geo["collinear"]):
         v.add(seg.ins[rows[i]], ERROR, "no circle through start, via and end: the points are collinear "
                                        "(or coincide)")
-    _check_via(kin, v, seg, rows, geo, pitch0, pitch2, roll0, roll2, pitch1, roll1)
+    _check_via(v, seg, rows, *c["via"])
     _check_tcp_line(kin, options, v, seg, rows, q, ok, owner, offsets, n, along, label)
 
 
-def _check_via(kin, v, seg, rows, geo, pitch0, pitch2, roll0, roll2, pitch1, roll1) -> None:
-    """The arm interpolates pitch and roll from start to end: say how far that is from the via's."""
+def _via_offsets(kin, geo, qv, pitch0, pitch2, roll0, roll2, pitch1, roll1) -> tuple[np.ndarray, np.ndarray]:
+    """(arcs, degrees): how far the pitch and roll the arm interpolates from start to end are from the via's."""
     arcs = np.flatnonzero(geo["arc"])
     if not arcs.size:
-        return
-    p1 = kin.positions_batch(np.asarray([seg.via[rows[i]] for i in arcs], dtype=np.float64).reshape(-1, 5))
+        return arcs, np.zeros(0)
+    p1 = kin.positions_batch(np.asarray(qv[arcs], dtype=np.float64).reshape(-1, 5))
     d = p1 - geo["centre"][arcs]
     ang = np.mod(np.arctan2(np.einsum("ij,ij->i", d, geo["w"][arcs]), np.einsum("ij,ij->i", d, geo["u"][arcs])),
                  2 * math.pi)
     sweep = geo["sweep"][arcs]
     f = np.where(sweep > 0, ang / np.where(sweep > 0, sweep, 1.0), 0.0)
-    off = np.maximum(np.abs(pitch0[arcs] + f * (pitch2[arcs] - pitch0[arcs]) - pitch1[arcs]),
-                     np.abs(roll0[arcs] + f * (roll2[arcs] - roll0[arcs]) - roll1[arcs]))
+    return arcs, np.maximum(np.abs(pitch0[arcs] + f * (pitch2[arcs] - pitch0[arcs]) - pitch1[arcs]),
+                            np.abs(roll0[arcs] + f * (roll2[arcs] - roll0[arcs]) - roll1[arcs]))
+
+
+def _check_via(v, seg, rows, arcs, off) -> None:
+    """The arm interpolates pitch and roll from start to end: say how far that is from the via's."""
     for k in np.flatnonzero(off > 1.0):
         ins = seg.ins[rows[arcs[k]]]
         v.add(ins, WARNING, f"the via point's orientation is not kept: the arm turns from the start's pitch and "
