@@ -2,13 +2,12 @@
 benchmark all go through here, so they convert identically."""
 from __future__ import annotations
 
-import gc
 import re
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 from runtime.errors import EXIT_USAGE, UserError
+from runtime.gc_pause import no_gc
 from runtime.kinematics import Kinematics, default
 
 from . import robodk_reader, targets_reader
@@ -143,19 +142,6 @@ def convert_program(program: Program, kin: Kinematics | None = None, options: Op
     with phase(progress, "writing RASM"):
         rasm = emit(program, validation, name, allow_invalid=True)
     return Result(program, validation, rasm)
-
-
-@contextmanager
-def no_gc():
-    """The conversion builds millions of small objects and frees none of them until the end: the
-    cyclic collector would re-scan them over and over (several times slower on long programs)."""
-    enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if enabled:
-            gc.enable()
 
 
 def convert_file(path: str | Path, fmt: str | None = None, step_mm: float = 1.0, step_deg: float = 1.0,

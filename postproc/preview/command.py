@@ -17,6 +17,7 @@ from typing import Sequence
 
 from runtime.cliutil import ArgumentParser, port_number, positive_float, refuse_overlap, run_main, write_output
 from runtime.errors import EXIT_USAGE, UserError
+from runtime.gc_pause import no_gc
 
 from ..progress import Progress, phase
 
@@ -126,7 +127,9 @@ def html_page(trajectory, markers, failed, path: str, speed: float = 1.0, model=
 
     tolerance = DEFAULT_TOLERANCE_MM if tolerance_mm is None else tolerance_mm
     try:
-        return build_html(trajectory, markers, failed, speed, model, f"Preview: {name or Path(path).stem}", tolerance)
+        with no_gc():  # the page of a long program: its keyframes and scene, built before one byte is written
+            return build_html(trajectory, markers, failed, speed, model, f"Preview: {name or Path(path).stem}",
+                              tolerance)
     except PreviewError as exc:
         raise UserError(str(exc), exit_code=EXIT_USAGE) from None
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from robot_description import RobotModel
 from runtime.errors import UserError
+from runtime.gc_pause import no_gc
 from runtime.kinematics import Kinematics
 from runtime.motion.planner import circle_through
 from runtime.motion.trajectory import Trajectory, simulate
@@ -84,12 +85,13 @@ def from_conversion(result, model: RobotModel, kin: Kinematics | None = None,
     """Trajectory, markers and failures of a postproc conversion result (`rasm_name`: where its RASM went,
     None when it was not written; `time_limit_s`: cut the run after that much robot time)."""
     kin = kin or Kinematics(model)
-    if rasm_name:
-        trajectory = trajectory_of_rasm(result.rasm, model, filename=rasm_name, time_limit_s=time_limit_s)
-    else:
-        trajectory = trajectory_of_rasm(result.rasm, model, filename="<converted>", source=result.program.file,
-                                        time_limit_s=time_limit_s)
-    markers, failed = overlay(result.program, result.validation, kin)
+    with no_gc():  # assembling, the run and the markers of a long program: objects by the hundred thousand
+        if rasm_name:
+            trajectory = trajectory_of_rasm(result.rasm, model, filename=rasm_name, time_limit_s=time_limit_s)
+        else:
+            trajectory = trajectory_of_rasm(result.rasm, model, filename="<converted>",
+                                            source=result.program.file, time_limit_s=time_limit_s)
+        markers, failed = overlay(result.program, result.validation, kin)
     return PreviewInput(trajectory, markers, failed)
 
 

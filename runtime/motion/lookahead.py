@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -31,8 +31,7 @@ from .checks import joint_path_sample_counts, joint_path_samples, points_flagged
 MAX_ROUNDS = 4
 
 
-@dataclass(frozen=True)
-class PlannedMove:
+class PlannedMove(NamedTuple):
     """A linear move to `target`, planned from `start_joints` with the gripper at `gripper_deg`."""
 
     start_joints: tuple[float, ...]

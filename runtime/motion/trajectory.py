@@ -19,6 +19,7 @@ from robot_description import RobotModel
 
 from ..kinematics import Kinematics
 from ..errors import UserError
+from ..gc_pause import no_gc
 from ..rasm.isa import Op
 from ..robot import SIGNAL_BUZZER, SIGNAL_GRIPPER, SIGNAL_LED, MotionRefused, RobotFault, Stopped, VirtualClock
 from . import planner
@@ -253,7 +254,8 @@ def simulate(program, model: RobotModel, *, step_budget: int | None = DEFAULT_ST
         Interpreter(program, gate, io=io, vision=None, on_event=recorder.on_interpreter_event,
                     step_budget=step_budget, preview=True).run()
 
-    return recorder.run(drive)
+    with no_gc():  # a long program's run makes a few objects per move, all kept
+        return recorder.run(drive)
 
 
 class _TimeLimit(Exception):
