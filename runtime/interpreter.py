@@ -30,7 +30,7 @@ log = logging.getLogger(__name__)
 
 _HALT = -1
 _STOP = -2
-LOOKAHEAD_MOVES = 1000  # linear moves a preview plans at once
+LOOKAHEAD_MOVES = 5000  # linear moves a preview plans at once
 
 
 @dataclass
@@ -133,15 +133,25 @@ class Interpreter:
                                   f"has no solution within the joint limits")
         return best.joints_deg
 
-    def _linear_run(self, pc: int) -> list[CartesianTarget]:
-        """The targets of the MOVLs that follow one another in the code from pc on (at most LOOKAHEAD_MOVES):
-        what a preview plans at once (MotionGate.plan_linear_run) when the program gets there."""
-        code, out = self.program.code, []
-        for record in code[pc: pc + LOOKAHEAD_MOVES]:
-            if record[0] != Op.MOVL or record[0] in self._redefined:
+    def _linear_runs(self, pc: int) -> list[tuple[tuple[float, ...] | None, list[CartesianTarget]]]:
+        """The MOVLs that follow one another in the code from pc on, in runs split by MOVJs to joint targets
+        (a drawing's pen lifts), at most LOOKAHEAD_MOVES of them: what a preview plans at once
+        (MotionGate.plan_linear_runs) when the program gets there. The first run starts where the arm is
+        (None), each later one at its MOVJ's joints."""
+        runs: list[tuple[tuple[float, ...] | None, list[CartesianTarget]]] = [(None, [])]
+        moves = 0
+        for record in self.program.code[pc:]:
+            op = record[0]
+            if op in self._redefined or moves >= LOOKAHEAD_MOVES:
                 break
-            out.append(self._targets[record[2]][1])
-        return out
+            if op == Op.MOVL:
+                runs[-1][1].append(self._targets[record[2]][1])
+                moves += 1
+            elif op == Op.MOVJ and self._targets[record[2]][0] is not None:  # a joint target: a known end
+                runs.append((self._targets[record[2]][0], []))
+            else:
+                break
+        return runs
 
     # ---------------------------------------------------------------- compiling
     def _compile(self, pc: int, record) -> Callable[[], int]:
@@ -239,12 +249,12 @@ def _movj(it, pc, variant, x, y, z):
 
 def _movl(it, pc, variant, x, y, z):
     motion, nxt, target = it.motion, pc + 1, it._targets[x][1]
-    plan_ahead = getattr(motion, "plan_linear_run", None) if it.preview else None
+    plan_ahead = getattr(motion, "plan_linear_runs", None) if it.preview else None
 
     def run():
         speed = it.speed
         if plan_ahead is not None and not motion.planned_ahead:
-            plan_ahead(it._linear_run(pc), speed)
+            plan_ahead(it._linear_runs(pc), speed)
         motion.move_linear(target, speed)
         it._event("MOVL", pc)
         return nxt

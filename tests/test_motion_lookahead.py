@@ -177,3 +177,31 @@ def test_an_endless_loop_of_moves_ends_at_the_same_step_either_way(model, kin, e
     assert "step budget" in slow.outcome
     assert fast.outcome == slow.outcome
     assert fast.segments == slow.segments and fast.events == slow.events
+
+
+def test_runs_split_by_joint_moves_are_planned_together_and_used_after_each_joint_move(model, kin):
+    """A drawing's strokes: each run of linear moves starts at the joints of the joint move (a pen lift)
+    before it. All are planned at once; each run's plans are used once the joint move has brought the arm to
+    their start, and give the commands of the gate alone."""
+    rng = np.random.default_rng(11)
+    speed = Speed()
+    lifts = [(0.0, 30.0, 40.0, -70.0, 0.0), (10.0, 35.0, 35.0, -70.0, 0.0), (-10.0, 30.0, 45.0, -75.0, 0.0)]
+    runs = []
+    for lift in lifts:
+        targets = []
+        start = planner.target_of(kin, lift)
+        point = np.array(start.position_mm)
+        for _ in range(15):
+            point = point + rng.normal(0.0, 1.0, 3)
+            targets.append(CartesianTarget(tuple(point), start.pitch_deg, start.roll_deg))
+        runs.append((lift, targets))
+    ahead, ahead_driver = gate_at(model, kin, lifts[0])
+    planned = ahead.plan_linear_runs(runs, speed)
+    alone, alone_driver = gate_at(model, kin, lifts[0])
+    for gate in (ahead, alone):
+        for lift, targets in runs:
+            gate.move_joints(lift, speed)  # the first one is already there: no command
+            for target in targets:
+                gate.move_linear(target, speed)
+    assert planned == 45 and ahead.planned_ahead == 0  # every plan was used
+    assert ahead_driver.segments == alone_driver.segments

@@ -102,12 +102,19 @@ class MotionGate:
         """Plan linear moves to `targets`, one after another from where the arm is, all at once
         (runtime.motion.lookahead); the next move_linear calls to them, in order and at this speed, use the
         plans. Returns how many were planned: the run ends before a move the gate would refuse."""
+        return self.plan_linear_runs([(None, targets)], speed)
+
+    def plan_linear_runs(self, runs: Sequence[tuple[Sequence[float] | None, Sequence[CartesianTarget]]],
+                         speed: Speed) -> int:
+        """plan_linear_run for runs that follow one another, each (start joints, targets): a run starts where
+        the arm is (None), or at the joints a joint move before it ends at. A plan is used only when the arm
+        is at its start, so a run whose start the arm does not reach is planned for nothing."""
         with self._lock:
             self._planned.clear()
             if self.manual:
                 return 0
-            self._planned.extend(lookahead.plan_linear_run(self.kin, self._joints, self._gripper, targets,
-                                                           self._capped(speed)))
+            runs = [(self._joints if start is None else start, targets) for start, targets in runs]
+            self._planned.extend(lookahead.plan_linear_runs(self.kin, self._gripper, runs, self._capped(speed)))
             return len(self._planned)
 
     @property

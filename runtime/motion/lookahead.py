@@ -1,19 +1,21 @@
-"""A run of linear moves planned at once, for the preview of long programs.
+"""Runs of linear moves planned at once, for the preview of long programs.
 
 The gate plans a linear move from where the arm is: the start's Cartesian form (planner.target_of), the
 sampled path (sample_linear), IK on the start's branch (solve_path), the path's checks, the timing
 (timed_segments), and the check of every segment's joint path (checks.joint_path_problems). For a drawing of
 100 000 short MoveL's, almost all of that time is numpy's overhead per call on a few samples.
 
-`plan_linear_run` takes the same steps for a whole run of consecutive moves, each from where the one before
-ends, with each step done once for every move that has the same number of samples. The functions and the
-arithmetic are the gate's, and the kinematics computes each row of a batch alike whatever the batch, so
-every move gets the plan the gate would make for it alone (a test compares them bit for bit). The run ends
-before the first move the gate would refuse, or plan some other way; the gate then plans that move itself
-and refuses it with its own message.
+`plan_linear_runs` takes the same steps for many moves at once: runs of consecutive linear moves, each run
+from its own start (where the arm is, or the joints a joint move before the run ends at: a drawing's pen
+lifts), each move from where the one before ends, every step done once for all the moves that have the same
+number of samples. The functions and the arithmetic are the gate's, and the kinematics computes each row of
+a batch alike whatever the batch, so every move gets the plan the gate would make for it alone (a test
+compares them bit for bit). A run ends before the first move the gate would refuse or plan some other way;
+the gate then plans that move itself and refuses it with its own message.
 
-Where the moves start is a fixed point: a move ends at the IK of its target on its path's branch, and the
-next starts from there. A few rounds settle it; only the moves whose start is settled are kept.
+Where the moves of a run start is a fixed point: a move ends at the IK of its target on its path's branch,
+and the next starts from there. A few rounds settle it, each working out again only the moves whose start
+moved; only the moves whose start is settled are kept.
 """
 from __future__ import annotations
 
@@ -45,61 +47,68 @@ def plan_linear_run(kin: Kinematics, start_joints, gripper_deg: float, targets: 
                     speed: Speed) -> list[PlannedMove]:
     """Plans for `targets` reached one after another by linear moves from `start_joints`: the first ones, up
     to the first the gate would refuse (or one it plans otherwise: a path of zero length)."""
-    if not targets or not all(math.isfinite(v) and v > 0 for v in (speed.linear_mm_s, speed.linear_accel_mm_s2)):
+    return plan_linear_runs(kin, gripper_deg, [(start_joints, targets)], speed)
+
+
+def plan_linear_runs(kin: Kinematics, gripper_deg: float,
+                     runs: Sequence[tuple[Sequence[float], Sequence[CartesianTarget]]],
+                     speed: Speed) -> list[PlannedMove]:
+    """plan_linear_run for several runs, each (start joints, targets): the plans of each run's first moves,
+    up to the first the gate would refuse or plan otherwise, run after run."""
+    runs = [(np.asarray(start, dtype=np.float64).reshape(5), list(targets)) for start, targets in runs if targets]
+    if not runs or not all(math.isfinite(v) and v > 0 for v in (speed.linear_mm_s, speed.linear_accel_mm_s2)):
         return []
-    start = np.asarray(start_joints, dtype=np.float64).reshape(5)
+    targets = [t for _, run in runs for t in run]
+    opens = np.zeros(len(targets), dtype=bool)  # the first move of each run
+    opens[np.cumsum([0] + [len(run) for _, run in runs[:-1]])] = True
     goal = _arrays(targets)
-    run = _settle_starts(kin, start, goal)
-    if run is None:
-        return []
-    starts, first, branches = run
-    segments = _segments_of_run(kin, starts, first, _take(goal, len(starts)), branches, float(gripper_deg), speed)
-    return [PlannedMove(tuple(start_i), float(gripper_deg), target, speed, segs)
-            for start_i, target, segs in zip(starts[: len(segments)].tolist(), targets, segments)]
+    starts, first, branches, good = _settle_starts(kin, np.array([start for start, _ in runs]), goal, opens)
+    segments = _segments(kin, starts, first, goal, branches, good, opens, float(gripper_deg), speed)
+    keep = _run_prefixes(np.array([s is not None for s in segments], dtype=bool), opens)
+    start_rows = starts.tolist()
+    return [PlannedMove(tuple(start_rows[i]), float(gripper_deg), targets[i], speed, segments[i])
+            for i in np.flatnonzero(keep).tolist()]
 
 
-def _settle_starts(kin: Kinematics, start: np.ndarray, goal: "_Poses"):
-    """(start joints (m,5), their Cartesian poses, branch indices (m,)) of the first m moves whose starts
-    are settled, or None when the first move has no branch. Each round works out again only the moves whose
-    start moved in the round before."""
-    branch0 = planner.path_branch(kin, planner.target_of(kin, start), start)
-    if branch0 is None:
-        return None
-    count = len(goal.pitch)
-    ends = _solve(kin, goal, np.full(count, planner.BRANCHES.index(branch0)))  # a first guess
-    starts = np.vstack([start[None, :], ends[:-1]])
-    first = _Poses(np.empty((count, 3)), np.empty(count), np.empty(count))
-    branches = np.full(count, -1)
-    dirty = np.arange(count)
+def _run_prefixes(ok: np.ndarray, opens: np.ndarray) -> np.ndarray:
+    """The moves of each run before the first one not ok (runs begin where `opens`)."""
+    bad = np.cumsum(~ok)
+    first = np.flatnonzero(opens)
+    before = bad[first] - (~ok[first])  # the moves not ok before each run
+    return bad - before[np.cumsum(opens) - 1] == 0
+
+
+def _settle_starts(kin: Kinematics, run_starts: np.ndarray, goal: "_Poses", opens: np.ndarray):
+    """(start joints (n,5), their Cartesian poses, branch indices (n,), good (n,)): each move's start, its
+    pose and its path's branch, and whether all three are settled and usable (a finite start, a branch)."""
+    n = len(opens)
+    run_of = np.cumsum(opens) - 1
+    run_branches = _branches(kin, _Poses(*planner.target_arrays(kin, run_starts)), run_starts)
+    ends = _solve(kin, goal, run_branches[run_of])  # a first guess: the target on the run's branch
+    starts = np.empty((n, 5))
+    starts[opens] = run_starts
+    first = _Poses(np.full((n, 3), np.nan), np.full(n, np.nan), np.full(n, np.nan))
+    branches = np.full(n, -1)
+    dirty = np.arange(n)
     for _ in range(MAX_ROUNDS):
-        starts[dirty[dirty > 0]] = ends[dirty[dirty > 0] - 1]
-        count = min(count, _finite_rows(starts[:count]))
-        dirty = dirty[dirty < count]
-        poses = planner.target_arrays(kin, starts[dirty])
-        first.positions[dirty], first.pitch[dirty], first.roll[dirty] = poses
-        branches[dirty] = _branches(kin, _Poses(*poses), starts[dirty])
-        count = min(count, _leading(branches[:count] >= 0))
-        if count == 0:
-            return None
-        dirty = dirty[dirty < count]
+        follow = dirty[~opens[dirty]]
+        starts[follow] = ends[follow - 1]
+        rows = dirty[np.all(np.isfinite(starts[dirty]), axis=1)]  # (after an unreachable target: not usable)
+        branches[dirty] = -1
+        poses = planner.target_arrays(kin, starts[rows])
+        first.positions[rows], first.pitch[rows], first.roll[rows] = poses
+        branches[rows] = _branches(kin, _Poses(*poses), starts[rows])
         new_ends = _solve(kin, _last_samples(_at(first, dirty), _at(goal, dirty)), branches[dirty])
         moved = ~np.all(new_ends == ends[dirty], axis=1)  # (a NaN end always counts as moved)
         ends[dirty] = new_ends
         dirty = dirty[moved] + 1  # the moves that start where these end
-        dirty = dirty[dirty < count]
+        dirty = dirty[dirty < n]
+        dirty = dirty[~opens[dirty]]
         if not len(dirty):
-            return starts[:count], _take(first, count), branches[:count]
-    settled = int(dirty[0])  # the first move whose start is not settled
-    return starts[:settled], _take(first, settled), branches[:settled]
-
-
-def _leading(flags: np.ndarray) -> int:
-    """How many of the first flags are all true."""
-    return int(np.argmin(flags)) if not flags.all() else len(flags)
-
-
-def _finite_rows(a: np.ndarray) -> int:
-    return _leading(np.all(np.isfinite(a), axis=1))
+            break
+    good = branches >= 0
+    good[dirty] = False  # not settled after the last round
+    return starts, first, branches, good
 
 
 @dataclass(frozen=True)
@@ -119,10 +128,6 @@ def _at(poses: _Poses, rows: np.ndarray) -> _Poses:
     return _Poses(poses.positions[rows], poses.pitch[rows], poses.roll[rows])
 
 
-def _take(poses: _Poses, count: int) -> _Poses:
-    return _Poses(poses.positions[:count], poses.pitch[:count], poses.roll[:count])
-
-
 def _last_samples(start: _Poses, end: _Poses) -> _Poses:
     """The last sample of each path from start to end, as sample_linear computes it (at t = 1)."""
     t = 1.0
@@ -131,18 +136,20 @@ def _last_samples(start: _Poses, end: _Poses) -> _Poses:
 
 
 def _solve(kin: Kinematics, poses: _Poses, branches: np.ndarray) -> np.ndarray:
-    """IK of each pose on its branch (an index into planner.BRANCHES): (n,5), NaN where out of reach."""
+    """IK of each pose on its branch (an index into planner.BRANCHES; NaN for -1): (n,5), NaN where out of reach."""
     out = np.full((len(branches), 5), np.nan)
-    for b in np.unique(branches):
+    for b in np.unique(branches[branches >= 0]).tolist():
         rows = np.flatnonzero(branches == b)
         out[rows] = kin.ik_batch(poses.positions[rows], poses.pitch[rows], poses.roll[rows],
-                                 *planner.BRANCHES[int(b)])[0]
+                                 *planner.BRANCHES[b])[0]
     return out
 
 
 def _branches(kin: Kinematics, starts: _Poses, start_joints: np.ndarray) -> np.ndarray:
     """planner.path_branch for every start: the index of the branch, -1 where none reaches it."""
     gaps = np.full((len(planner.BRANCHES), len(start_joints)), np.inf)
+    if not len(start_joints):
+        return np.full(0, -1)
     for i, branch in enumerate(planner.BRANCHES):
         joints, ok = kin.ik_batch(starts.positions, starts.pitch, starts.roll, *branch)
         gap = np.max(np.abs(joints - start_joints), axis=1)
@@ -152,23 +159,27 @@ def _branches(kin: Kinematics, starts: _Poses, start_joints: np.ndarray) -> np.n
     return best
 
 
-def _segments_of_run(kin: Kinematics, starts: np.ndarray, first: "_Poses", last: "_Poses", branches: np.ndarray,
-                     gripper_deg: float, speed: Speed) -> list[tuple[planner.Segment, ...]]:
-    """Each move's segments (from `first`, the start poses, to `last`, the targets), for the moves before the
-    first one the gate would refuse or plan otherwise."""
+def _segments(kin: Kinematics, starts: np.ndarray, first: _Poses, last: _Poses, branches: np.ndarray,
+              good: np.ndarray, opens: np.ndarray, gripper_deg: float,
+              speed: Speed) -> list[tuple[planner.Segment, ...] | None]:
+    """Each move's segments (from `first`, the start poses, to `last`, the targets), None for a move the
+    gate would refuse or plan otherwise, or one that does not start where the move before it ends."""
     counts = planner.sample_counts(first.positions, last.positions, first.pitch, last.pitch, first.roll, last.roll)
-    usable = _leading(np.isfinite(counts) & (counts <= planner.MAX_PATH_SAMPLES))
-    segments: list[tuple[planner.Segment, ...] | None] = [None] * usable
-    for count in np.unique(counts[:usable]):
-        rows = np.flatnonzero(counts[:usable] == count)
+    usable = good & np.isfinite(counts) & (counts <= planner.MAX_PATH_SAMPLES)
+    segments: list[tuple[planner.Segment, ...] | None] = [None] * len(usable)
+    for count in np.unique(counts[usable]).tolist():
+        rows = np.flatnonzero(usable & (counts == count))
         _plan_group(kin, rows, int(count), first, last, starts, branches, gripper_deg, speed, segments)
-    done = _leading(np.array([s is not None for s in segments], dtype=bool))
-    done = min(done, _joint_paths_pass(kin, starts[:done], segments[:done]))
-    for i in range(done - 1):  # the gate's next move must start where this plan leaves the arm
-        end = segments[i][-1].joints_deg if segments[i] else tuple(starts[i])
-        if end != tuple(starts[i + 1]):
-            return segments[: i + 1]
-    return segments[:done]
+    planned = np.flatnonzero([s is not None for s in segments])
+    for i in planned[_joint_paths_fail(kin, starts[planned], [segments[i] for i in planned])].tolist():
+        segments[i] = None
+    for i in planned.tolist():  # the gate's next move must start where this plan leaves the arm
+        nxt = i + 1
+        if nxt < len(segments) and not opens[nxt] and segments[i] is not None and segments[nxt] is not None:
+            end = segments[i][-1].joints_deg if segments[i] else tuple(starts[i].tolist())
+            if end != tuple(starts[nxt].tolist()):
+                segments[nxt] = None
+    return segments
 
 
 def _plan_group(kin: Kinematics, rows: np.ndarray, count: int, first: _Poses, last: _Poses, starts: np.ndarray,
@@ -182,10 +193,10 @@ def _plan_group(kin: Kinematics, rows: np.ndarray, count: int, first: _Poses, la
     roll = first.roll[rows][:, None] + (last.roll[rows] - first.roll[rows])[:, None] * t[None, :]
     joints = np.full((len(rows), count, 5), np.nan)
     ok = np.zeros((len(rows), count), dtype=bool)
-    for b in np.unique(branches[rows]):
+    for b in np.unique(branches[rows]).tolist():
         sel = np.flatnonzero(branches[rows] == b)
         q, reached = kin.ik_batch(positions[sel].reshape(-1, 3), pitch[sel].reshape(-1), roll[sel].reshape(-1),
-                                  *planner.BRANCHES[int(b)])
+                                  *planner.BRANCHES[b])
         joints[sel], ok[sel] = q.reshape(len(sel), count, 5), reached.reshape(len(sel), count)
     m = kin.model
     drivable = ok.all(axis=1) & np.all((joints >= np.asarray(m.lower_deg) - 1e-9) &
@@ -200,11 +211,12 @@ def _plan_group(kin: Kinematics, rows: np.ndarray, count: int, first: _Poses, la
         out[int(rows[k])] = tuple(segments)
 
 
-def _joint_paths_pass(kin: Kinematics, starts: np.ndarray, segments: Sequence[tuple[planner.Segment, ...]]) -> int:
-    """How many of the first moves pass the gate's check of every segment's joint path (joint_path_problems)."""
+def _joint_paths_fail(kin: Kinematics, starts: np.ndarray, segments: Sequence[tuple[planner.Segment, ...]]) -> np.ndarray:
+    """Which moves fail the gate's check of every segment's joint path (joint_path_problems): (m,) bool."""
     per_move = np.array([len(segs) for segs in segments], dtype=int)
+    fails = np.zeros(len(segments), dtype=bool)
     if not per_move.sum():
-        return len(segments)
+        return fails
     move_of = np.repeat(np.arange(len(segments)), per_move)
     end = np.array([seg.joints_deg for segs in segments for seg in segs], dtype=np.float64)
     begin = np.empty_like(end)  # a move's first segment starts at its start, the others where the last ended
@@ -219,4 +231,5 @@ def _joint_paths_pass(kin: Kinematics, starts: np.ndarray, segments: Sequence[tu
         qs = joint_path_samples(begin[rows], end[rows], n)
         flagged = points_flagged(kin, kin.frame_points_batch(qs.reshape(-1, 5))).reshape(len(rows), n)
         bad[rows] |= flagged.any(axis=1)
-    return int(move_of[np.argmax(bad)]) if bad.any() else len(segments)
+    fails[np.unique(move_of[bad])] = True
+    return fails
