@@ -174,3 +174,10 @@ def test_an_upload_over_the_limit_is_refused_naming_it(client, monkeypatch):
     monkeypatch.setattr(web, "MAX_PROGRAM_BYTES", 1000)
     r = client.post("/api/program?name=big.rbin", content=b"\0" * 1001)
     assert r.status_code == 400 and r.json()["error"] == "program is 1001 bytes; the limit is 1000", r.json()
+
+
+def test_states_are_numbered_in_the_order_they_are_taken(session, client):
+    """The page renders replies and pushes as they arrive; `seq` lets it drop a reply older than a push."""
+    seqs = [session.snapshot()["seq"], client.get("/api/state").json()["seq"],
+            client.post("/api/input", json={"input": 2, "value": 1}).json()["seq"], session.snapshot()["seq"]]
+    assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)

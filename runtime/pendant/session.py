@@ -12,6 +12,7 @@ it never waits for the job, it interrupts the gate, which commands the pose reac
 """
 from __future__ import annotations
 
+import itertools
 import threading
 import time
 from dataclasses import dataclass
@@ -76,6 +77,7 @@ class Session:
         self.track_colour: str | None = None
         self.track_result: Any = None
         self._lock = threading.RLock()
+        self._snapshots = itertools.count(1)  # numbers the snapshots in the order they are taken
         self._job: threading.Thread | None = None
         self._owner: str | None = None
         self._needs_heartbeat = False
@@ -105,6 +107,7 @@ class Session:
             stopping = self._halt_reason is not None and self._busy()
             waiting = self._waiting() if self.state == RUNNING and not stopping else None
             snap = {
+                "seq": next(self._snapshots),  # the page shows no snapshot older than one it has shown
                 "state": STOPPING if stopping else self.state, "mode": self.mode,
                 "reason": (f"stopping: {self._halt_reason}" if stopping
                            else waiting["text"] if waiting else self.reason),

@@ -62,7 +62,7 @@ function connect() {
   ws = new WebSocket(`${proto}://${location.host}/ws`);
   ws.onmessage = (ev) => {
     const msg = JSON.parse(ev.data);
-    if (msg.type === "hello") { client = msg.client; if (!limits) build(msg.limits); }
+    if (msg.type === "hello") { client = msg.client; lastSeq = 0; if (!limits) build(msg.limits); }
     else if (msg.type === "state") render(msg);
     else if (msg.type === "error") showError(msg.error);
   };
@@ -165,7 +165,12 @@ setInterval(() => {
 }, REPEAT_MS);
 
 // ---------------------------------------------------------------- state
+let lastSeq = 0;  // the newest state shown: a reply that arrives after a newer push is older than the page
 function render(s) {
+  if (s.seq !== undefined) {
+    if (s.seq < lastSeq) return;
+    lastSeq = s.seq;
+  }
   last = s;
   const st = $("state");
   st.textContent = s.state; st.className = `state ${s.state}`;
