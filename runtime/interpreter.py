@@ -100,9 +100,6 @@ class Interpreter:
     def _prepare_targets(self, constants) -> Sequence:
         return self._prepare_block(constants)
 
-    def _prepare_target(self, const):
-        return self._prepare_block([const])[0]
-
     def _prepare_block(self, constants: Sequence) -> list:
         """Joint targets keep their joints and get their Cartesian form (for MOVL/MOVC) by FK, all in one
         batch (runtime.motion.planner.targets_of: the same values as one at a time)."""

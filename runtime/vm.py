@@ -64,7 +64,7 @@ def _reference(interp: "NativeInterpreter", hb) -> int:
 
 
 def _movl(interp: "NativeInterpreter", hb) -> int:
-    """MOVL. In a preview whose gate has planned the run of MOVLs that follows (MotionGate.plan_linear_run),
+    """MOVL. In a preview whose gate has planned the MOVLs that follow (MotionGate.plan_linear_runs),
     the planned ones are performed here one after another, each counted as a step, without a hand-back
     each: the same moves, events, step count and step budget as one at a time."""
     nxt = interp._closure(hb.pc)()

@@ -17,6 +17,15 @@ _POINT_NAMES = ("shoulder", "elbow", "wrist", None, "tool point")
 JOINT_PATH_STEP_DEG = 2.0
 
 
+def within_limits(model, joints_deg: np.ndarray) -> np.ndarray:
+    """Whether every joint of each pose (rows of the last axis) is within its limits, by Joint.within_limits'
+    tolerance, on arrays (a NaN is outside)."""
+    q = np.asarray(joints_deg, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        return np.all((q >= np.asarray(model.lower_deg) - 1e-9) & (q <= np.asarray(model.upper_deg) + 1e-9),
+                      axis=-1)
+
+
 def pose_problems(kin: Kinematics, joints_deg: Sequence[float]) -> list[str]:
     """Why a joint vector is not a safe pose: limits, the table plane, the wrist against the base."""
     problems = kin.model.limit_violations(joints_deg)

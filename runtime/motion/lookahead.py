@@ -28,7 +28,7 @@ import numpy as np
 from ..kinematics import Kinematics
 from ..robot import CartesianTarget, Speed
 from . import planner
-from .checks import joint_path_sample_counts, joint_path_samples, points_flagged
+from .checks import joint_path_sample_counts, joint_path_samples, points_flagged, within_limits
 
 MAX_ROUNDS = 4
 
@@ -198,9 +198,7 @@ def _plan_group(kin: Kinematics, rows: np.ndarray, count: int, first: _Poses, la
         q, reached = kin.ik_batch(positions[sel].reshape(-1, 3), pitch[sel].reshape(-1), roll[sel].reshape(-1),
                                   *planner.BRANCHES[b])
         joints[sel], ok[sel] = q.reshape(len(sel), count, 5), reached.reshape(len(sel), count)
-    m = kin.model
-    drivable = ok.all(axis=1) & np.all((joints >= np.asarray(m.lower_deg) - 1e-9) &
-                                       (joints <= np.asarray(m.upper_deg) + 1e-9), axis=(1, 2))
+    drivable = ok.all(axis=1) & within_limits(kin.model, joints).all(axis=1)
     drivable &= np.max(np.abs(np.diff(joints, axis=1)), axis=(1, 2)) <= planner.MAX_STEP_DEG
     arc = np.cumsum(np.linalg.norm(np.diff(positions, axis=1), axis=2), axis=1)[:, -1]
     drivable &= arc > 0  # on the spot: timed by the joints, left to the gate
@@ -223,8 +221,7 @@ def _joint_paths_fail(kin: Kinematics, starts: np.ndarray, segments: Sequence[tu
     begin[1:] = end[:-1]
     first = np.concatenate([[0], np.cumsum(per_move)[:-1]])[per_move > 0]
     begin[first] = starts[per_move > 0]
-    m = kin.model
-    bad = ~np.all((end >= np.asarray(m.lower_deg) - 1e-9) & (end <= np.asarray(m.upper_deg) + 1e-9), axis=1)
+    bad = ~within_limits(kin.model, end)
     samples = joint_path_sample_counts(begin, end)
     for n in np.unique(samples).tolist():
         rows = np.flatnonzero(samples == n)

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..kinematics import Kinematics
 from ..robot import CartesianTarget, MotionRefused, Speed
+from .checks import within_limits
 
 MIN_SEGMENT_S = 0.1
 MIN_CHANGE_DEG = 0.5
@@ -295,11 +296,10 @@ def path_joint_problem(kin: Kinematics, path: CartesianPath, joints: np.ndarray,
     """Why the IK along a path cannot be driven (out of reach, out of the joint limits, a branch jump), or None."""
     if not ok.all():
         return f"path unreachable {_along(path, int(np.argmin(ok))):.1f} mm along the move"
-    m = kin.model
-    inside = (joints >= np.asarray(m.lower_deg) - 1e-9) & (joints <= np.asarray(m.upper_deg) + 1e-9)
+    inside = within_limits(kin.model, joints)
     if not inside.all():  # the exact per-pose wording from the first pose the array test flags on
-        for i in range(int(np.argmin(inside.all(axis=1))), len(joints)):
-            problems = m.limit_violations(joints[i])
+        for i in range(int(np.argmin(inside)), len(joints)):
+            problems = kin.model.limit_violations(joints[i])
             if problems:
                 return f"path leaves the joint limits {_along(path, i):.1f} mm along the move: {problems[0]}"
     steps = np.max(np.abs(np.diff(joints, axis=0)), axis=1) if len(joints) > 1 else np.zeros(0)

@@ -37,6 +37,7 @@ from robot_description import RobotModel
 
 from ..cliutil import read_capped
 from ..errors import EXIT_USAGE, UserError
+from ..motion.checks import within_limits
 from . import isa
 from .isa import ConstKind, Kind
 
@@ -398,7 +399,7 @@ def _verify(p: LoadedProgram, model: RobotModel) -> None:
             raise _Bad(f"constant {i} outside the joint limits: {'; '.join(model.limit_violations(values))}")
     if not all(math.isfinite(x) for x in p.numbers):
         raise _Bad("corrupt: a number is not finite")
-    checkers: dict[tuple[int, int], Callable] = {}  # one per opcode and mode, as _record_checker makes it
+    checkers: dict[tuple[int, int], Callable] = {}  # one per opcode and mode
     for pc, (op, mode, x, y, z) in enumerate(p.code):
         check = checkers.get((op, mode))
         if check is None:
@@ -414,20 +415,14 @@ def _joint_constants_outside(constants, model: RobotModel) -> set[int]:
     rows = [i for i, c in enumerate(constants) if c.kind is ConstKind.JOINTS]
     if not rows:
         return set()
-    q = np.array([constants[i].values for i in rows], dtype=np.float64)
-    with np.errstate(invalid="ignore"):
-        inside = np.all((q >= np.asarray(model.lower_deg) - 1e-9) & (q <= np.asarray(model.upper_deg) + 1e-9), axis=1)
+    inside = within_limits(model, np.array([constants[i].values for i in rows], dtype=np.float64))
     return {rows[k] for k in np.flatnonzero(~inside).tolist()}
 
 
-def _check_record(p: Program, op: int, mode: int, x: int, y: int, z: int) -> str | None:
-    """The record's operands, each checked by its role as the ISA table lists them for the record's form."""
-    return _record_checker(op, mode)(p, x, y, z)
-
-
 def _record_checker(op: int, mode: int) -> Callable[[Program, int, int, int], str | None]:
-    """_check_record for one opcode and mode: what depends on them alone is looked up once (a long program
-    has a hundred thousand records of a few kinds)."""
+    """The check of a record of this opcode and mode: its operands, each checked by its role as the ISA table
+    lists them for the record's form. What depends on the opcode and mode alone is looked up once (a long
+    program has a hundred thousand records of a few kinds)."""
     spec = isa.SPECS.get(op)
     if spec is None:
         return _always(f"unknown opcode {op}")
